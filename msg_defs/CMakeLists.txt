@@ -18,6 +18,7 @@ set(msg_files
   "msg/MeshStateBlock.msg"
   "msg/MeshAnalysis.msg"
   "msg/DampingCommand.msg"
+  "msg/CanFrame.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -13,7 +13,7 @@ import pytest
 
 from gear_dynamics_msgs import msg as gdm
 
-MESSAGE_TYPES = [gdm.DriveState, gdm.MeshStateBlock, gdm.MeshAnalysis, gdm.DampingCommand]
+MESSAGE_TYPES = [gdm.DriveState, gdm.MeshStateBlock, gdm.MeshAnalysis, gdm.DampingCommand, gdm.CanFrame]
 MSG_DIR = Path(__file__).resolve().parent.parent / 'msg_defs' / 'msg'
 BLOCK = 257  # samples per array: not a power of two, larger than a small-buffer path
 
@@ -42,10 +42,12 @@ def _scalar(type_name, k):
 def _fill(msg):
     """Set every field of `msg` (recursively) to a non-default value; return it."""
     for k, (name, type_name) in enumerate(msg.get_fields_and_field_types().items()):
-        seq = re.fullmatch(r'sequence<(\w+)>', type_name)
+        seq = re.fullmatch(r'sequence<(\w+)(?:, (\d+))?>', type_name)
         if seq:
             elem = seq.group(1)
-            if elem == 'int8':
+            if seq.group(2):                       # bounded: fill to the bound
+                value = [(7 * i + 1) % 256 for i in range(int(seq.group(2)))]
+            elif elem == 'int8':
                 value = [(-1, 0, 1)[i % 3] for i in range(BLOCK)]
             elif elem in ('double', 'float'):
                 value = [k + 0.001 * i - 0.5 for i in range(BLOCK)]
@@ -107,7 +109,7 @@ def test_message_round_trip_over_dds(msg_type, ros_node, ros_executor):
         a, b = getattr(got, name), getattr(sent, name)
         if type_name.startswith('sequence<'):
             assert isinstance(a, array.array), (name, type(a))
-            assert len(a) == BLOCK, name
+            assert len(a) == len(b) > 0, name
             assert list(a) == list(b), name
         else:
             assert a == b, name
@@ -129,6 +131,7 @@ def test_contact_and_enum_constants():
     assert [gdm.MeshAnalysis.VERDICT_UNKNOWN, gdm.MeshAnalysis.VERDICT_STABLE,
             gdm.MeshAnalysis.VERDICT_UNSTABLE] == [0, 1, 2]
     assert {gdm.DampingCommand.UNIT_FORCE, gdm.DampingCommand.UNIT_TORQUE} == {1, 2}
+    assert [gdm.CanFrame.DIRECTION_RX, gdm.CanFrame.DIRECTION_TX] == [0, 1]
 
 
 @pytest.mark.parametrize('msg_type', MESSAGE_TYPES, ids=lambda t: t.__name__)

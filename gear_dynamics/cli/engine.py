@@ -1,11 +1,8 @@
-"""The ``gear-dynamics`` command line: validate and simulate models offline.
+"""``gear-dynamics validate`` and ``gear-dynamics simulate``: check a model, integrate it offline.
 
     gear-dynamics validate config/models/amt_two_speed.yaml
     gear-dynamics simulate gear_pair --duration 200 --discard 100
     gear-dynamics simulate amt_two_speed --duration 0.05 --speed-drive motor=1256.6 --output run.npz
-
-Errors in configs or inputs print one line (file, key, value, expected) and exit 2;
-a diverging integration prints the time and state and exits 3.
 """
 from __future__ import annotations
 
@@ -16,17 +13,14 @@ import time
 
 import numpy as np
 
-from gear_dynamics.errors import ConfigError, GearDynamicsError, IntegrationDivergedError
-
-EXIT_USAGE, EXIT_DIVERGED = 2, 3
+from gear_dynamics.errors import ConfigError
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gear-dynamics", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
+def register(sub) -> None:
 
     v = sub.add_parser("validate", help="check a model file and print what it compiles to")
     v.add_argument("model", help="a model YAML path or a reference model name (gear_pair, amt_two_speed, ...)")
+    v.set_defaults(run=_validate)
 
     s = sub.add_parser("simulate", help="integrate a model and print per-mesh statistics")
     s.add_argument("model", help="a model YAML path or a reference model name")
@@ -48,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="write a figure per mesh (DTE history, phase portrait, order spectrum); "
                         "FILE.png -> FILE_<mesh>.png for models with several meshes")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    return p
+    s.set_defaults(run=_simulate)
 
 
 def _validate(args) -> int:
@@ -207,21 +201,3 @@ def _advance_with_progress(sim, state, duration, drive, label, quiet, keep=True)
                  np.concatenate([b.feedback for b in blocks]), b0.model,
                  steps=sum(b.steps for b in blocks), rejected=sum(b.rejected for b in blocks),
                  events=sum(b.events for b in blocks), rhs_evaluations=sum(b.rhs_evaluations for b in blocks))
-
-
-def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        if args.command == "validate":
-            return _validate(args)
-        return _simulate(args)
-    except IntegrationDivergedError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_DIVERGED
-    except (GearDynamicsError, ValueError, KeyError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-if __name__ == "__main__":
-    sys.exit(main())

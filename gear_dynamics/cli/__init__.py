@@ -1,0 +1,49 @@
+"""The ``gear-dynamics`` command line: one subcommand a module, registered in COMMANDS.
+
+    gear-dynamics validate config/models/amt_two_speed.yaml
+    gear-dynamics simulate gear_pair --duration 200 --discard 100
+    gear-dynamics up --duration 20
+
+Each module in COMMANDS has ``register(subparsers)``, which adds its subparser(s)
+with ``set_defaults(run=function)``; ``run(args)`` returns the exit code.
+Exit codes: 0 ok, 2 bad input (one line: file, key, value, expected), 3 a diverging
+integration (the time and the labelled state).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from gear_dynamics.errors import GearDynamicsError, IntegrationDivergedError
+
+EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
+
+# Modules under gear_dynamics/cli/ that add subcommands, in --help order. One line per module.
+COMMANDS = [
+    "engine",        # validate, simulate
+]
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gear-dynamics", description="Nonlinear gear-transmission dynamics for test rigs: engine, ROS 2 suite, bags, analysis.",
+                                epilog="exit codes: 0 ok, 2 bad input, 3 integration diverged")
+    sub = p.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"gear_dynamics.cli.{name}").register(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except IntegrationDivergedError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_DIVERGED
+    except (GearDynamicsError, ValueError, KeyError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
