@@ -1,0 +1,127 @@
+"""Model parameters by their path in the model file: ``meshes[0].phase.frequency``.
+
+A path walks the model's YAML data: ``.key`` into a mapping, ``[i]`` into a list by
+index, ``[name]`` into a list of named sections by their ``name`` (``drives[motor].value``,
+``meshes[first].damping.ratio``, ``loads[road_load].C1``). Setting a value on the data
+and compiling it again (``parse_model`` + ``compile_model``) means every number a model
+file holds can be swept, with the model's own validation of the result.
+
+    data = model_data("gear_pair")
+    model = compiled_with(data, "gear_pair", {"meshes[0].phase.frequency": 1.2})
+"""
+from __future__ import annotations
+
+import copy
+import re
+
+from gear_dynamics.errors import ConfigError
+
+_TOKEN = re.compile(r"\.?([A-Za-z_][A-Za-z0-9_]*)|\[([^\]]+)\]")
+
+
+def parse_path(path: str, source: str = "<parameter>") -> list:
+    """``'drives[motor].value'`` -> ``['drives', ('name', 'motor'), 'value']`` (ints for indices)."""
+    parts, pos = [], 0
+    if not isinstance(path, str) or not path:
+        raise ConfigError(source, "parameter", path, "a path such as meshes[0].phase.frequency")
+    while pos < len(path):
+        m = _TOKEN.match(path, pos)
+        if not m or (pos == 0 and path.startswith(".")):
+            raise ConfigError(source, "parameter", path,
+                              "a path of .key, [index] and [name] parts, e.g. drives[motor].value")
+        key, sel = m.group(1), m.group(2)
+        if key is not None:
+            parts.append(key)
+        elif sel.strip().lstrip("-").isdigit():
+            parts.append(int(sel))
+        else:
+            parts.append(("name", sel.strip()))
+        pos = m.end()
+    return parts
+
+
+def _step(node, part, path, done, source):
+    where = done or "<model>"
+    if isinstance(part, str):
+        if not isinstance(node, dict) or part not in node:
+            keys = sorted(node) if isinstance(node, dict) else type(node).__name__
+            raise ConfigError(source, path, part, f"a key of {where} ({keys})")
+        return node[part]
+    if isinstance(part, int):
+        if not isinstance(node, list) or not -len(node) <= part < len(node):
+            n = len(node) if isinstance(node, list) else 0
+            raise ConfigError(source, path, part, f"an index into {where} (a list of {n})")
+        return node[part]
+    name = part[1]
+    if isinstance(node, list):
+        for item in node:
+            if isinstance(item, dict) and item.get("name") == name:
+                return item
+    names = [i.get("name") for i in node if isinstance(i, dict)] if isinstance(node, list) else []
+    raise ConfigError(source, path, name, f"the name of an entry of {where} ({names})")
+
+
+def get_value(data: dict, path: str, source: str = "<model>"):
+    """The value at ``path`` in the model data (ConfigError naming the path if absent)."""
+    node, done = data, ""
+    for part in parse_path(path, source):
+        node = _step(node, part, path, done, source)
+        done += f".{part}" if isinstance(part, str) else f"[{part if isinstance(part, int) else part[1]}]"
+    return node
+
+
+def set_value(data: dict, path: str, value, source: str = "<model>") -> None:
+    """Set the existing leaf at ``path`` in place (a number may only replace a number)."""
+    parts = parse_path(path, source)
+    parent = data
+    done = ""
+    for part in parts[:-1]:
+        parent = _step(parent, part, path, done, source)
+        done += f".{part}" if isinstance(part, str) else f"[{part if isinstance(part, int) else part[1]}]"
+    last = parts[-1]
+    old = _step(parent, last, path, done, source)
+    if isinstance(old, (dict, list)):
+        raise ConfigError(source, path, value, "a path ending at a value, not a section")
+    if isinstance(old, (int, float)) and not isinstance(old, bool):
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(source, path, value, "a number") from None
+    if isinstance(last, tuple):
+        raise ConfigError(source, path, value, "a path ending at a key or an index")
+    parent[last] = value
+
+
+def model_data(name_or_path) -> tuple[dict, str]:
+    """(YAML data, source) of a model file or a reference model name."""
+    from gear_dynamics.io.config_loader import load_yaml
+    from gear_dynamics.io.models import resolve_model_path
+    path = resolve_model_path(name_or_path)
+    if not path.exists():
+        raise ConfigError(str(path), "model", str(name_or_path), "a model file or a reference model name")
+    return load_yaml(path), str(path)
+
+
+def with_values(data: dict, values: dict, source: str = "<model>") -> dict:
+    """A deep copy of ``data`` with every ``path: value`` of ``values`` set."""
+    out = copy.deepcopy(data)
+    for path, value in values.items():
+        set_value(out, path, value, source)
+    return out
+
+
+def compiled_with(data: dict, source: str, values: dict | None = None):
+    """Compile the model data with ``values`` set (the model's own validation applies)."""
+    from gear_dynamics.model import compile_model, parse_model
+    return compile_model(parse_model(with_values(data, values or {}, source), source))
+
+
+def parse_assignment(item: str, source: str = "--set") -> tuple[str, object]:
+    """``'PATH=VALUE'`` -> (path, value): a number when it reads as one, else the text."""
+    path, sep, text = item.partition("=")
+    if not sep or not path:
+        raise ConfigError(source, item, item, "PATH=VALUE, e.g. drives[motor].mode=speed")
+    try:
+        return path.strip(), float(text)
+    except ValueError:
+        return path.strip(), text.strip()

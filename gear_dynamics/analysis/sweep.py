@@ -1,0 +1,320 @@
+"""Bifurcation sweeps: one model parameter stepped through values, on Dask or serially.
+
+At every value the model is rebuilt from its YAML data with the parameter set
+(``model_path``), integrated with RK4 at ``steps_per_period`` steps per mesh period
+for ``transient_periods`` (discarded) and then ``record_periods`` (kept). Kept per
+point: the Poincare points (the DTE where the mesh phase crosses a multiple of
+2 pi, interpolated linearly between steps), max/min/mean/std of the DTE, the
+fractions of time on each flank and separated, and the mesh frequency.
+
+Directions: ``forward`` (increasing order of the values), ``backward`` or ``both``.
+With ``carry_state`` every point starts from the final state of the previous one in
+its direction (the hypoid paper's acceleration and deceleration runs, which is how
+coexisting branches show up); a direction is then one chain, integrated in order.
+Without it every point starts from the model's initial conditions and points are
+independent. The backward chain starts at its first value from the initial
+conditions too (it is not the continuation of the forward run), so the two
+directions are independent chains.
+
+Parallel runs: chains (carry) or chunks of points (independent) are Dask tasks;
+each task rebuilds its model and Simulator from the YAML data (plain, picklable
+data) and numba loads the compiled kernels from its disk cache. The arithmetic of
+a point does not depend on where it runs, so a Dask run equals the serial run bit
+for bit (tested).
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gear_dynamics.analysis.model_path import compiled_with
+from gear_dynamics.errors import ConfigError
+
+DIRECTIONS = ("forward", "backward", "both")
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    parameter: str                       # path in the model file, e.g. meshes[0].phase.frequency
+    values: tuple                        # parameter values in increasing sweep order
+    direction: str = "forward"
+    carry_state: bool = True
+    transient_periods: int = 300         # mesh periods integrated and dropped at every point
+    record_periods: int = 100            # mesh periods kept
+    steps_per_period: int = 64           # RK4 steps per mesh period
+    mesh: str | None = None              # mesh whose DTE is recorded (default: the first)
+    line: int = 0
+    overrides: tuple = ()                # ((path, value), ...) set on the model before the parameter
+
+    def validate(self, source: str = "sweep") -> None:
+        if self.direction not in DIRECTIONS:
+            raise ConfigError(source, "direction", self.direction, f"one of {DIRECTIONS}")
+        if len(self.values) < 1 or not all(math.isfinite(float(v)) for v in self.values):
+            raise ConfigError(source, "values", self.values, "one or more finite numbers")
+        for key in ("record_periods", "steps_per_period"):
+            if int(getattr(self, key)) < 1:
+                raise ConfigError(source, key, getattr(self, key), "an integer >= 1")
+        if int(self.transient_periods) < 0:
+            raise ConfigError(source, "transient_periods", self.transient_periods, "an integer >= 0")
+
+
+@dataclass
+class PointResult:
+    direction: int            # +1 forward, -1 backward
+    index: int                # position in the direction's order
+    value: float
+    mesh_frequency: float     # rad per time unit at the point's start
+    poincare: np.ndarray      # DTE at mesh-phase multiples of 2 pi over the recorded periods
+    dte_max: float
+    dte_min: float
+    dte_mean: float
+    dte_std: float
+    contact_fraction: tuple   # (drive flank, separated, back flank) fractions of samples
+    dte: np.ndarray | None = None   # recorded DTE per step (kept only when asked)
+
+
+@dataclass
+class SweepResult:
+    settings: SweepSettings
+    source: str
+    mesh: str
+    points: list = field(default_factory=list)   # forward first (increasing), then backward (decreasing)
+
+    def direction(self, sign: int) -> list:
+        return [p for p in self.points if p.direction == sign]
+
+    def arrays(self) -> dict:
+        """Flat arrays (one row per point) for NPZ output; Poincare points NaN-padded."""
+        n = len(self.points)
+        width = max((len(p.poincare) for p in self.points), default=0)
+        pc = np.full((n, width), np.nan)
+        for i, p in enumerate(self.points):
+            pc[i, :len(p.poincare)] = p.poincare
+        col = lambda key: np.array([getattr(p, key) for p in self.points], dtype=float)  # noqa: E731
+        return {"direction": np.array([p.direction for p in self.points], np.int8),
+                "index": np.array([p.index for p in self.points], np.int64),
+                "value": col("value"), "mesh_frequency": col("mesh_frequency"),
+                "dte_max": col("dte_max"), "dte_min": col("dte_min"), "dte_mean": col("dte_mean"),
+                "dte_std": col("dte_std"),
+                "contact_fraction": np.array([p.contact_fraction for p in self.points], dtype=float).reshape(n, 3),
+                "poincare": pc}
+
+
+# -- one point -------------------------------------------------------------------------------------------
+
+def poincare_points(mesh_phase: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """``signal`` where ``mesh_phase`` crosses a multiple of 2 pi (linear interpolation between samples)."""
+    k = np.floor(mesh_phase / (2 * np.pi))
+    idx = np.nonzero(np.diff(k) != 0)[0]
+    if len(idx) == 0:
+        return np.zeros(0)
+    p0, p1 = mesh_phase[idx], mesh_phase[idx + 1]
+    target = 2 * np.pi * np.where(p1 > p0, k[idx + 1], k[idx])
+    frac = (target - p0) / (p1 - p0)
+    return signal[idx] + frac * (signal[idx + 1] - signal[idx])
+
+
+def _start_state(sim, spec, carried):
+    """A fresh state, or the carried one re-homed into this point's Simulator (drive inputs of this model)."""
+    state = sim.initial_state()
+    if carried is None:
+        return state
+    t = carried.t
+    state = sim.initial_state(t0=t)
+    state.y[:] = carried.y
+    if carried.hist.shape == state.hist.shape and carried.hmeta[1] == state.hmeta[1]:
+        state.hist[:] = carried.hist
+        state.hmeta[:] = carried.hmeta
+    return state
+
+
+def simulate_point(data: dict, source: str, settings: SweepSettings, value: float, carried=None,
+                   keep_dte: bool = False):
+    """Integrate one sweep point; returns (PointResult without direction/index, final SimState)."""
+    from gear_dynamics.model import RK4, Simulator
+    from gear_dynamics.model.timing import mesh_frequency
+
+    values = dict(settings.overrides)
+    values[settings.parameter] = float(value)
+    model = compiled_with(data, source, values)
+    spec = model.spec
+    mesh = settings.mesh or spec.meshes[0].name
+    y = model.initial_state() if carried is None else carried.y
+    drives = np.array([d.value for d in spec.drives], dtype=float)
+    w = mesh_frequency(model, y, drives, mesh)
+    if not (w > 0 and math.isfinite(w)):
+        raise ConfigError(source, settings.parameter, value,
+                          f"a value at which mesh {mesh} turns (mesh frequency {w!r})")
+    period = 2 * math.pi / w
+    dt = period / settings.steps_per_period
+    rec = Simulator(model, RK4(dt), sample_period=dt)
+    state = _start_state(rec, spec, carried)
+    if settings.transient_periods > 0:
+        # samples once per mesh period only: the transient is dropped
+        skip = Simulator(model, RK4(dt), sample_period=period)
+        skip.advance(state, settings.transient_periods * period)
+    block = rec.advance(state, settings.record_periods * period)
+    ms = block.mesh(mesh, settings.line)
+    contact = ms.contact
+    n = max(len(contact), 1)
+    result = PointResult(0, 0, float(value), float(w), poincare_points(ms.mesh_phase, ms.dte),
+                         float(ms.dte.max()), float(ms.dte.min()), float(ms.dte.mean()), float(ms.dte.std()),
+                         (float(np.sum(contact > 0)) / n, float(np.sum(contact == 0)) / n,
+                          float(np.sum(contact < 0)) / n),
+                         ms.dte.copy() if keep_dte else None)
+    return result, state
+
+
+# -- chains and tasks ------------------------------------------------------------------------------------
+
+def run_chain(data: dict, source: str, settings: SweepSettings, sign: int, indices: list, values: list,
+              carry: bool) -> list:
+    """Points of one direction in order (a Dask task): carried state or fresh starts."""
+    out, state = [], None
+    for i, v in zip(indices, values):
+        res, final = simulate_point(data, source, settings, v, state if carry else None)
+        res.direction, res.index = sign, i
+        out.append(res)
+        state = final
+    return out
+
+
+def plan(settings: SweepSettings, n_chunks: int = 1) -> list:
+    """Tasks as (sign, indices, values, carry): one per direction when carrying state, else chunks."""
+    vals = [float(v) for v in settings.values]
+    dirs = {"forward": [1], "backward": [-1], "both": [1, -1]}[settings.direction]
+    tasks = []
+    for sign in dirs:
+        ordered = vals if sign > 0 else vals[::-1]
+        idx = list(range(len(ordered)))
+        if settings.carry_state:
+            tasks.append((sign, idx, ordered, True))
+        else:
+            size = max(1, math.ceil(len(ordered) / max(1, n_chunks)))
+            for s in range(0, len(ordered), size):
+                tasks.append((sign, idx[s:s + size], ordered[s:s + size], False))
+    return tasks
+
+
+def local_cluster(n_workers: int):
+    """A loopback-only LocalCluster of worker processes (no dashboard), one thread each."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None)
+
+
+def run_sweep(data: dict, source: str, settings: SweepSettings, *, client=None, progress=False) -> SweepResult:
+    """Run a sweep serially (``client=None``) or on a ``distributed.Client``; same numbers either way."""
+    settings.validate(source)
+    compiled = compiled_with(data, source, dict(settings.overrides))   # bad paths fail here, once
+    settings_mesh = settings.mesh or compiled.spec.meshes[0].name
+    if settings.mesh is not None and settings.mesh not in [m.name for m in compiled.spec.meshes]:
+        raise ConfigError(source, "mesh", settings.mesh, f"one of {[m.name for m in compiled.spec.meshes]}")
+    compiled_with(data, source, {**dict(settings.overrides), settings.parameter: float(settings.values[0])})
+    result = SweepResult(settings, source, settings_mesh)
+    n_points = len(settings.values) * (2 if settings.direction == "both" else 1)
+    bar = _bar(progress, n_points)
+    chunks = 1
+    if client is not None:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        chunks = 4 * n_workers
+    tasks = plan(settings, chunks)
+    pieces = {}
+    try:
+        if client is None:
+            for k, (sign, idx, vals, carry) in enumerate(tasks):
+                out = []
+                state = None
+                for i, v in zip(idx, vals):
+                    res, final = simulate_point(data, source, settings, v, state if carry else None)
+                    res.direction, res.index = sign, i
+                    out.append(res)
+                    state = final
+                    bar.update(1)
+                pieces[k] = out
+        else:
+            from distributed import as_completed
+            futures = {client.submit(run_chain, data, source, settings, sign, idx, vals, carry, pure=False): k
+                       for k, (sign, idx, vals, carry) in enumerate(tasks)}
+            for fut in as_completed(list(futures)):
+                out = fut.result()
+                pieces[futures[fut]] = out
+                bar.update(len(out))
+    finally:
+        bar.close()
+    for k in range(len(tasks)):
+        result.points.extend(pieces[k])
+    return result
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(progress, total):
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=total, unit="point", desc="sweep", leave=False)
+
+
+# -- output ----------------------------------------------------------------------------------------------
+
+def write_npz(result: SweepResult, path) -> None:
+    s = result.settings
+    np.savez_compressed(path, parameter=np.array(s.parameter), source=np.array(result.source),
+                        mesh=np.array(result.mesh), transient_periods=s.transient_periods,
+                        record_periods=s.record_periods, steps_per_period=s.steps_per_period,
+                        carry_state=s.carry_state, **result.arrays())
+
+
+def write_csv(result: SweepResult, path) -> None:
+    """One row per point: direction, index, value, mesh frequency, DTE statistics, contact fractions."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["direction", "index", result.settings.parameter, "mesh_frequency", "dte_max", "dte_min",
+                    "dte_mean", "dte_std", "drive_flank_fraction", "separated_fraction", "back_flank_fraction",
+                    "poincare_points"])
+        for p in result.points:
+            w.writerow(["forward" if p.direction > 0 else "backward", p.index, repr(p.value),
+                        repr(p.mesh_frequency), repr(p.dte_max), repr(p.dte_min), repr(p.dte_mean),
+                        repr(p.dte_std), *(repr(c) for c in p.contact_fraction), len(p.poincare)])
+
+
+def plot_bifurcation(result: SweepResult, path, title: str | None = None, last: int | None = None,
+                     xscale: float = 1.0, xlabel: str | None = None) -> None:
+    """Poincare points (dots) and max/min DTE (lines) against the parameter, both directions in one figure."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
+    styles = {1: ("tab:blue", "forward (increasing)"), -1: ("tab:red", "backward (decreasing)")}
+    for sign, (color, label) in styles.items():
+        pts = result.direction(sign)
+        if not pts:
+            continue
+        xs, ys = [], []
+        for p in pts:
+            pc = p.poincare if last is None else p.poincare[-last:]
+            xs.append(np.full(len(pc), p.value * xscale))
+            ys.append(pc)
+        ax.plot(np.concatenate(xs), np.concatenate(ys), ".", ms=1.6, color=color, alpha=0.6,
+                label=f"{label}: Poincare points")
+        v = np.array([p.value for p in pts]) * xscale
+        ax.plot(v, [p.dte_max for p in pts], "-", lw=0.8, color=color, alpha=0.8, label=f"{label}: max/min DTE")
+        ax.plot(v, [p.dte_min for p in pts], "-", lw=0.8, color=color, alpha=0.8)
+    ax.set_xlabel(xlabel or result.settings.parameter)
+    ax.set_ylabel(f"DTE of mesh {result.mesh}")
+    ax.set_title(title or f"{result.settings.parameter} sweep", fontsize=10)
+    ax.legend(fontsize=7, markerscale=4, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
