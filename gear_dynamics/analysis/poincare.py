@@ -1,0 +1,96 @@
+"""Poincare section once per mesh cycle and the period of the sampled motion.
+
+The section is the hyperplane "mesh phase = phase0 (mod 2 pi)": each time the unwrapped mesh
+phase crosses phase0 + 2 pi k, the DTE and its rate are interpolated at the crossing. Because it
+is tied to the phase, not to the clock, the section stays once per mesh cycle when the speed
+varies. A period-p motion returns to the same point every p cycles.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# The p-cycle return distance must be below this fraction of the signal's spread (DTE and DTE-rate
+# peak-to-peak over the window) to call the motion period-p. Interpolating between samples leaves
+# an error that varies from crossing to crossing; 1 % clears it at 15 samples per mesh cycle (the
+# live suite's coarsest case) while a period-2 orbit whose two points lie closer than 1 % of the
+# spread is reported as period-1.
+PERIOD_RELATIVE_TOLERANCE = 1e-2
+MAX_PERIOD = 8
+MIN_RETURNS = 3          # a period-p claim needs at least this many p-cycle returns in the window
+
+
+@dataclass(frozen=True)
+class PoincareSection:
+    index: np.ndarray      # fractional sample index of each crossing
+    dte: np.ndarray        # DTE at each crossing
+    dte_rate: np.ndarray   # DTE rate at each crossing
+
+    def __len__(self) -> int:
+        return len(self.dte)
+
+    def points(self) -> np.ndarray:
+        return np.column_stack([self.dte, self.dte_rate])
+
+
+def poincare_section(mesh_phase, dte, dte_rate, sample_period: float, phase0: float = 0.0) -> PoincareSection:
+    """Samples of (DTE, DTE rate) where the mesh phase crosses phase0 + 2 pi k.
+
+    The crossing instant is found by linear interpolation of the phase between samples; the DTE
+    there by cubic Hermite interpolation with the DTE rate as its slope (fourth-order accurate,
+    so a coarse sample period still gives a sharp section), the rate linearly. A phase that runs
+    backwards (reverse rotation) is mirrored; one that stalls or reverses inside the window is
+    sectioned only where it advances.
+    """
+    phi = np.asarray(mesh_phase, float)
+    x = np.asarray(dte, float)
+    v = np.asarray(dte_rate, float)
+    if not (len(phi) == len(x) == len(v)):
+        raise ValueError(f"mesh_phase, dte, dte_rate differ in length: {len(phi)}, {len(x)}, {len(v)}")
+    if len(phi) < 2:
+        return PoincareSection(np.zeros(0), np.zeros(0), np.zeros(0))
+    if phi[-1] < phi[0]:
+        phi = -phi
+        phase0 = -phase0
+    # cycle number of each sample relative to phase0; a crossing is where it increases
+    cycle = np.floor((phi - phase0) / (2 * math.pi))
+    i = np.nonzero(cycle[1:] > cycle[:-1])[0]
+    target = phase0 + 2 * math.pi * cycle[i + 1]
+    dphi = phi[i + 1] - phi[i]
+    s = (target - phi[i]) / dphi
+    h = sample_period
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    xs = h00 * x[i] + h10 * h * v[i] + h01 * x[i + 1] + h11 * h * v[i + 1]
+    vs = (1 - s) * v[i] + s * v[i + 1]
+    return PoincareSection(i + s, xs, vs)
+
+
+def poincare_period(points, scale=None, rel_tol: float = PERIOD_RELATIVE_TOLERANCE,
+                    max_period: int = MAX_PERIOD) -> int:
+    """Smallest p (1..max_period) with every p-step return within rel_tol x scale; 0 if none.
+
+    ``points``: (n,) or (n, d) section samples in time order. ``scale``: per coordinate spread
+    the tolerance is relative to (default: the points' own peak-to-peak; pass the signal's
+    peak-to-peak over the window so a period-1 section, whose points coincide, is judged
+    against the motion's size). 0 also when there are too few points to see MIN_RETURNS returns
+    of the shortest period.
+    """
+    p = np.asarray(points, float)
+    if p.ndim == 1:
+        p = p[:, None]
+    n = len(p)
+    if scale is None:
+        scale = np.ptp(p, axis=0) if n else np.ones(p.shape[1])
+    scale = np.broadcast_to(np.asarray(scale, float), (p.shape[1],)).copy()
+    tiny = np.finfo(float).tiny
+    scale[~(scale > tiny)] = 1.0     # a constant coordinate: judged in absolute terms
+    z = p / scale
+    for period in range(1, max_period + 1):
+        if n < period + MIN_RETURNS:
+            return 0
+        if np.max(np.abs(z[period:] - z[:-period])) <= rel_tol:
+            return period
+    return 0
