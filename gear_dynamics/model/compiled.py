@@ -31,10 +31,11 @@ ModelArrays = namedtuple("ModelArrays", [
     "load_dof", "load_type", "load_mesh", "load_par",
     "drive_dof", "drive_mode",
     "fb_line", "fb_dof", "fb_par",
+    "act_line", "act_dof",
 ])
 
 DIM_NDOF, DIM_NLINE, DIM_NMESH, DIM_NTERM, DIM_NBRG, DIM_NLOAD, DIM_NDRIVE, DIM_NFB, DIM_NINT, \
-    DIM_NSTATE, DIM_H, DIM_EOFF = range(12)
+    DIM_NSTATE, DIM_H, DIM_EOFF, DIM_NACT = range(13)
 
 LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME, LOAD_ROAD = range(4)
 DRIVE_TORQUE, DRIVE_SPEED = 0, 1
@@ -43,6 +44,24 @@ BRG_K, BRG_N, BRG_CLEAR, BRG_Z, BRG_GAMMA, BRG_RATIO, BRG_RATE = range(7)
 # fb_par columns
 FB_GD, FB_GV, FB_TAUD, FB_TAUV, FB_LIMIT, FB_ENABLED = range(6)
 N_ENERGY = 4
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """An external input set per block (like a drive), sample by sample.
+
+    Either a force along a mesh line (``mesh``, ``line``: N, or the model's force unit),
+    applied through the line's coefficients exactly as the model's delayed feedback is
+    (positive along +DTE), or a generalised force on one DOF (``dof``: N or N m).
+    """
+    name: str
+    mesh: str | None = None
+    line: int | str = 0
+    dof: str | None = None
+
+    def __post_init__(self):
+        if (self.mesh is None) == (self.dof is None):
+            raise ValueError(f"actuator {self.name!r}: give exactly one of mesh (a mesh line) or dof")
 
 
 @dataclass(frozen=True)
@@ -58,6 +77,7 @@ class CompiledModel:
     arrays: ModelArrays
     state_names: tuple[str, ...]
     lines: tuple[LineInfo, ...]
+    actuators: tuple[Actuator, ...] = ()
 
     @property
     def n_dof(self) -> int:
@@ -105,7 +125,8 @@ def _csr(matrix: np.ndarray):
     return np.array(ptr, np.int64), np.array(idx, np.int64), np.array(val, np.float64)
 
 
-def compile_model(spec: ModelSpec) -> CompiledModel:
+def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
+    """Compile ``spec``; ``actuators`` (Actuator, ...) are the per-block inputs ``advance`` accepts."""
     names = spec.dof_names
     n = len(names)
     dof = {name: i for i, name in enumerate(names)}
@@ -222,6 +243,28 @@ def compile_model(spec: ModelSpec) -> CompiledModel:
         fb_par[i] = (fb.displacement_gain, fb.velocity_gain, fb.displacement_delay, fb.velocity_delay,
                      fb.limit if math.isfinite(fb.limit) else 1e300, 1.0 if fb.enabled else 0.0)
 
+    actuators = tuple(actuators)
+    A = len(actuators)
+    act_line = np.full(A, -1, np.int64)
+    act_dof = np.full(A, -1, np.int64)
+    seen = set()
+    for i, act in enumerate(actuators):
+        if act.name in seen:
+            raise ValueError(f"actuator name {act.name!r} is used twice")
+        seen.add(act.name)
+        if act.mesh is not None:
+            if act.mesh not in mesh_index:
+                raise KeyError(f"actuator {act.name!r}: no mesh named {act.mesh!r}; meshes: {sorted(mesh_index)}")
+            mesh_lines = [ln.name for ln in spec.meshes[mesh_index[act.mesh]].lines]
+            li = mesh_lines.index(act.line) if isinstance(act.line, str) and act.line in mesh_lines else act.line
+            if not isinstance(li, int) or not 0 <= li < len(mesh_lines):
+                raise KeyError(f"actuator {act.name!r}: mesh {act.mesh!r} has no line {act.line!r}; lines: {mesh_lines}")
+            act_line[i] = line_lookup[(act.mesh, li)]
+        else:
+            if act.dof not in dof:
+                raise KeyError(f"actuator {act.name!r}: no DOF named {act.dof!r}; DOFs: {names}")
+            act_dof[i] = dof[act.dof]
+
     # Runaway check on velocities, translations and integral DTEs; spin angles grow without bound.
     mask = np.zeros(n_state, np.int64)
     for i, d in enumerate(spec.dofs):
@@ -232,7 +275,7 @@ def compile_model(spec: ModelSpec) -> CompiledModel:
 
     k_ptr, k_idx, k_val = _csr(K)
     c_ptr, c_idx, c_val = _csr(C)
-    dims = np.array([n, L, M, len(term_rows), B, len(loads), len(spec.drives), F, n_int, n_state, H, e_off],
+    dims = np.array([n, L, M, len(term_rows), B, len(loads), len(spec.drives), F, n_int, n_state, H, e_off, A],
                     np.int64)
     arrays = ModelArrays(
         dims=dims, minv=minv, prescribed=prescribed, runaway_mask=mask,
@@ -256,8 +299,9 @@ def compile_model(spec: ModelSpec) -> CompiledModel:
         load_dof=load_dof, load_type=load_type, load_mesh=load_mesh, load_par=load_par,
         drive_dof=drive_dof, drive_mode=drive_mode,
         fb_line=fb_line, fb_dof=fb_dof, fb_par=fb_par,
+        act_line=act_line, act_dof=act_dof,
     )
     state_names = (tuple(names) + tuple(f"{nm}_dot" for nm in names)
                    + tuple(f"{li.mesh}.{li.name}.dte_integral" for li, r in zip(lines_info, line_rows) if r[7] >= 0)
                    + ("W_elastic", "E_damped", "W_external", "W_te"))
-    return CompiledModel(spec, arrays, state_names, tuple(lines_info))
+    return CompiledModel(spec, arrays, state_names, tuple(lines_info), actuators)

@@ -10,7 +10,7 @@ import numpy as np
 from gear_dynamics.model.jit import jit_kernel
 
 from gear_dynamics.model.compiled import DIM_EOFF, DIM_NFB
-from gear_dynamics.model.kernel import event_values, history_push, rhs, rhs_call, state_ok
+from gear_dynamics.model.kernel import event_values, history_push, rhs, rhs_call, set_step_start, state_ok
 
 STATUS_OK, STATUS_NONFINITE, STATUS_RUNAWAY, STATUS_UNDERFLOW, STATUS_BUDGET = range(5)
 
@@ -30,7 +30,7 @@ def _record(k, t, y, line_out, fb_out, out_t, out_y, out_lines, out_fb):
 
 
 @jit_kernel
-def rk4_run(M, y, t0, dt, n_steps, decim, drv, hist, hmeta,
+def rk4_run(M, y, t0, dt, n_steps, decim, drv, act, hist, hmeta,
             ws, mv, tv, Q, k, ytmp, line_out, fb_out, line_tmp, fb_tmp,
             out_t, out_y, out_lines, out_fb):
     """Advance y in place by n_steps of RK4; sample every ``decim`` steps (sample 0 at t0).
@@ -42,6 +42,7 @@ def rk4_run(M, y, t0, dt, n_steps, decim, drv, hist, hmeta,
     n_samp = 0
     for step in range(n_steps):
         t = t0 + step * dt
+        set_step_start(act, t)
         for stage in range(4):   # one rhs call site, so it is inlined once
             if stage == 0:
                 for i in range(ns):
@@ -52,7 +53,7 @@ def rk4_run(M, y, t0, dt, n_steps, decim, drv, hist, hmeta,
                     ytmp[i] = y[i] + c * dt * k[stage - 1, i]
             lo = line_out if stage == 0 else line_tmp
             fo = fb_out if stage == 0 else fb_tmp
-            rhs(M, t + RK4_C[stage] * dt, ytmp, drv, hist, hmeta, ws, mv, tv, Q, k[stage], lo, fo)
+            rhs(M, t + RK4_C[stage] * dt, ytmp, drv, act, hist, hmeta, ws, mv, tv, Q, k[stage], lo, fo)
             if stage == 0:
                 if push:
                     history_push(hist, hmeta, fb_out, t)
@@ -85,7 +86,7 @@ DP_E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 
 
 
 @jit_kernel(inline="always")
-def _dopri_stages(M, t, y, h, drv, hist, hmeta, ws, mv, tv, Q, k, ytmp, y5, err,
+def _dopri_stages(M, t, y, h, drv, act, hist, hmeta, ws, mv, tv, Q, k, ytmp, y5, err,
                   line_tmp, fb_tmp):
     """Stages 2..7 from k[0] = f(t, y); y5 = 5th-order solution, err = y5 - y4; k[6] = f(t+h, y5)."""
     ns = y.shape[0]
@@ -98,7 +99,7 @@ def _dopri_stages(M, t, y, h, drv, hist, hmeta, ws, mv, tv, Q, k, ytmp, y5, err,
         if stage == 6:
             for i in range(ns):
                 y5[i] = ytmp[i]
-        rhs(M, t + DP_C[stage] * h, ytmp, drv, hist, hmeta, ws, mv, tv, Q, k[stage], line_tmp, fb_tmp)
+        rhs(M, t + DP_C[stage] * h, ytmp, drv, act, hist, hmeta, ws, mv, tv, Q, k[stage], line_tmp, fb_tmp)
     for i in range(ns):
         acc = 0.0
         for j in range(7):
@@ -188,7 +189,7 @@ def _first_switch(M, t, y, k, h, g0, g1, g, ws, mv, tv, ytmp, n_g):
 
 @jit_kernel
 def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_events,
-              sample_dt, n_samples, hist_dt, drv, hist, hmeta,
+              sample_dt, n_samples, hist_dt, drv, act, hist, hmeta,
               ws, mv, tv, Q, k, ytmp, y5, err, ysamp, dscratch, g0, g1, g2,
               line_out, fb_out, line_tmp, fb_tmp, out_t, out_y, out_lines, out_fb, counters):
     """Adaptive Dormand-Prince from t0 to t_end, optionally stepping onto switching points.
@@ -200,7 +201,8 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
     n_err = M.dims[DIM_EOFF]   # energy accumulators are not error-controlled
     push = M.dims[DIM_NFB] > 0
     t = t0
-    rhs_call(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, k[0], line_out, fb_out)
+    set_step_start(act, t)
+    rhs_call(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, k[0], line_out, fb_out)
     counters[3] += 1
     n_samp = 0
     if n_samples > 0:
@@ -225,7 +227,8 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
                 h = t_end - t
                 last = True
             h_try = h
-        _dopri_stages(M, t, y, h_try, drv, hist, hmeta, ws, mv, tv, Q, k, ytmp, y5, err,
+        set_step_start(act, t)
+        _dopri_stages(M, t, y, h_try, drv, act, hist, hmeta, ws, mv, tv, Q, k, ytmp, y5, err,
                       line_tmp, fb_tmp)
         counters[3] += 6
         if not retake:
@@ -267,7 +270,8 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
             if ts > t_new + 1e-12 * sample_dt:
                 break
             _dense(y, k, h_taken, (ts - t) / h_taken, ysamp)
-            rhs_call(M, ts, ysamp, drv, hist, hmeta, ws, mv, tv, Q, dscratch, line_tmp, fb_tmp)
+            set_step_start(act, ts)
+            rhs_call(M, ts, ysamp, drv, act, hist, hmeta, ws, mv, tv, Q, dscratch, line_tmp, fb_tmp)
             counters[3] += 1
             _record(n_samp, ts, ysamp, line_tmp, fb_tmp, out_t, out_y, out_lines, out_fb)
             n_samp += 1
@@ -277,12 +281,19 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
                 if th_ > t_new:
                     break
                 _dense(y, k, h_taken, (th_ - t) / h_taken, ysamp)
-                rhs_call(M, th_, ysamp, drv, hist, hmeta, ws, mv, tv, Q, dscratch, line_tmp, fb_tmp)
+                set_step_start(act, th_)
+                rhs_call(M, th_, ysamp, drv, act, hist, hmeta, ws, mv, tv, Q, dscratch, line_tmp, fb_tmp)
                 counters[3] += 1
                 history_push(hist, hmeta, fb_tmp, th_)
         for i in range(ns):
             y[i] = y5[i]
             k[0, i] = k[6, i]
+        if act.shape[0] > 0:
+            # k[6] = f(t_new) was taken with the step's own value; across a sample boundary the
+            # first-same-as-last stage is stale: re-evaluate at the new step's start
+            set_step_start(act, t_new)
+            rhs_call(M, t_new, y, drv, act, hist, hmeta, ws, mv, tv, Q, k[0], line_tmp, fb_tmp)
+            counters[3] += 1
         t = t_new if not last else t_end
         counters[0] += 1
         st = state_ok(M, y)

@@ -15,7 +15,7 @@ from gear_dynamics.model.jit import jit_kernel
 
 from gear_dynamics.model.compiled import (
     BRG_CLEAR, BRG_GAMMA, BRG_K, BRG_N, BRG_RATE, BRG_RATIO, BRG_Z, DIM_EOFF, DIM_H, DIM_NBRG,
-    DIM_NDOF, DIM_NDRIVE, DIM_NFB, DIM_NLINE, DIM_NLOAD, DIM_NMESH, DIM_NTERM, DRIVE_SPEED, FB_ENABLED, FB_GD,
+    DIM_NACT, DIM_NDOF, DIM_NDRIVE, DIM_NFB, DIM_NLINE, DIM_NLOAD, DIM_NMESH, DIM_NTERM, DRIVE_SPEED, FB_ENABLED, FB_GD,
     FB_GV, FB_LIMIT, FB_TAUD, FB_TAUV, LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME,
 )
 
@@ -29,6 +29,11 @@ MV_PHASE, MV_RATE, MV_K, MV_E, MV_DE = 0, 1, 2, 3, 4
 N_MV = 5
 # history meta: t_first, spacing, n_pushed, capacity
 HM_T0, HM_H, HM_N, HM_CAP = 0, 1, 2, 3
+# actuation array act[a] = (t of value 0, spacing, t of the current step's start, value 0, value 1, ...).
+# Value k holds on [t0 + k dt, t0 + (k+1) dt) (zero-order hold). The value is chosen by the
+# integrator step's START time, which the integrators write into ACT_TSTEP: a step's last RK4
+# stage sits exactly on the next sample boundary and must still see the value of its own step.
+ACT_T0, ACT_DT, ACT_TSTEP, ACT_V0 = 0, 1, 2, 3
 
 
 @jit_kernel(inline="always")
@@ -176,8 +181,9 @@ def bearing_frame(M, b, t, y):
 
 
 @jit_kernel(inline="always")
-def rhs(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
-    """dy = f(t, y). drv[d] = (value at drv[d,2], rate): drive inputs ramp linearly within a block.
+def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
+    """dy = f(t, y). drv[d] = (value at drv[d,2], rate): drive inputs ramp linearly within a block;
+    act[a] = actuation input a per sample (see ACT_*), held over each sample interval.
 
     Inlined at numba IR level into the integrator loops (one call site each): a
     real call passes ModelArrays (~45 array structs) by value, which cost about as
@@ -313,6 +319,28 @@ def rhs(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
             Q[M.fb_dof[f]] += u
             p_ext += u * y[n + M.fb_dof[f]]
 
+    # actuation inputs (damping actuators, a brake): value k acts on [t0 + k dt, t0 + (k+1) dt)
+    n_act_v = act.shape[1] - ACT_V0
+    for a_ in range(M.dims[DIM_NACT]):
+        if n_act_v <= 0:
+            break
+        # the 1e-7 keeps a step that starts exactly on a sample boundary from reading the previous value
+        kk = int(math.floor((act[a_, ACT_TSTEP] - act[a_, ACT_T0]) / act[a_, ACT_DT] + 1e-7))
+        if kk < 0:
+            kk = 0
+        elif kk >= n_act_v:
+            kk = n_act_v - 1
+        u = act[a_, ACT_V0 + kk]
+        l = M.act_line[a_]
+        if l >= 0:
+            for tt in range(M.line_t0[l], M.line_t1[l]):
+                a = tv[tt, 0]
+                Q[M.term_dof[tt]] += a * u
+                p_ext += a * u * y[n + M.term_dof[tt]]
+        else:
+            Q[M.act_dof[a_]] += u
+            p_ext += u * y[n + M.act_dof[a_]]
+
     # accelerations; prescribed-speed DOFs follow their drive, the reaction does work
     for i in range(n):
         pd = M.prescribed[i]
@@ -332,9 +360,9 @@ def rhs(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
 
 
 @jit_kernel
-def rhs_call(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
+def rhs_call(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
     """rhs as a real (not inlined) call, for the rare evaluations outside the step loop."""
-    rhs(M, t, y, drv, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out)
+    rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out)
 
 
 @jit_kernel(inline="always")
@@ -363,6 +391,13 @@ def event_values(M, t, y, ws, mv, tv, g):
 
 def n_events(arrays) -> int:
     return int(2 * arrays.dims[DIM_NLINE] + arrays.brg_par[:, BRG_Z].sum())
+
+
+@jit_kernel(inline="always")
+def set_step_start(act, t):
+    """Tell the actuation inputs which step the next right-hand sides belong to (see ACT_TSTEP)."""
+    for a in range(act.shape[0]):
+        act[a, ACT_TSTEP] = t
 
 
 @jit_kernel(inline="always")

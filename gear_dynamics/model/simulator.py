@@ -10,6 +10,15 @@ block), a sweep worker and a test::
 
 Samples of a block lie at ``t0 + i*sample_period``, i = 0..N-1 (the block's
 start included, its end excluded), so consecutive blocks tile time.
+
+Actuation inputs (``compile_model(spec, actuators=[Actuator(...)])``) take one value per
+sample of a block, held over that sample's interval (zero-order hold), so a command
+stream computed sample by sample acts sample-exact::
+
+    block = sim.advance(state, 0.02, drive={"motor": (w0, w1)}, actuation={"damper": u})
+
+A state carries into another Simulator of the same model (another RK4 step, a speed
+that a run-up has changed) with ``other.adopt(state)``.
 """
 from __future__ import annotations
 
@@ -23,7 +32,10 @@ from gear_dynamics.model.compiled import DIM_H, DIM_NTERM, DRIVE_SPEED, Compiled
 from gear_dynamics.model.integrators import (
     STATUS_BUDGET, STATUS_NONFINITE, STATUS_OK, STATUS_RUNAWAY, STATUS_UNDERFLOW, dopri_run, rk4_run,
 )
-from gear_dynamics.model.kernel import N_FB_OUT, N_MV, OUT_CONTACT, OUT_DTE, OUT_FORCE, OUT_RATE, n_events
+from gear_dynamics.model.kernel import (
+    ACT_DT, ACT_T0, ACT_TSTEP, ACT_V0, HM_CAP, HM_H, HM_N, HM_T0, N_FB_OUT, N_MV, OUT_CONTACT, OUT_DTE, OUT_FORCE, OUT_RATE,
+    n_events,
+)
 from gear_dynamics.model.solvers import RK4, DormandPrince
 
 
@@ -66,6 +78,7 @@ class Block:
     lines: np.ndarray          # (N, n_lines, 4): DTE, DTE rate, force, contact
     feedback: np.ndarray       # (N, n_feedback, 6): u, displacement term, velocity term, s, s', saturated
     model: CompiledModel = field(repr=False)
+    actuation: np.ndarray | None = None   # (N, n_actuators): the value each actuator held from each sample on
     steps: int = 0
     rejected: int = 0
     events: int = 0
@@ -149,19 +162,76 @@ class Simulator:
         self._counters = np.zeros(4, np.int64)
 
     # -- state -------------------------------------------------------------------------------------------
-    def initial_state(self, y0: np.ndarray | None = None, t0: float = 0.0) -> SimState:
+    def initial_state(self, y0: np.ndarray | None = None, t0: float = 0.0, drive: dict | None = None,
+                      integral_dte: str = "conventional") -> SimState:
+        """A state at time ``t0`` (y0 default: the model's initial conditions).
+
+        ``drive`` overrides the drives' starting values (default: the model file's).
+        ``integral_dte="conventional"`` starts every integral-DTE state at the conventional
+        DTE of y0, so both forms agree at t0; ``"keep"`` takes them from y0 as given (a full
+        state vector saved from a run). To continue a run in another Simulator use ``adopt``.
+        """
         y = self.model.initial_state() if y0 is None else np.array(y0, dtype=float)
         if y.shape != (self.model.n_state,):
             raise ValueError(f"initial state has shape {y.shape}, expected ({self.model.n_state},)")
+        if integral_dte not in ("conventional", "keep"):
+            raise ValueError(f"integral_dte = {integral_dte!r}: expected 'conventional' or 'keep'")
         spec = self.model.spec
-        drive = np.array([d.value for d in spec.drives], dtype=float)
-        self._init_integral_dte(y, t0)
+        drive_values = np.array([d.value for d in spec.drives], dtype=float)
+        names = self.drive_names()
+        for key, value in (drive or {}).items():
+            if key not in names:
+                raise KeyError(f"no drive named {key!r}; drives: {names}")
+            drive_values[names.index(key)] = float(value)
+        drive = drive_values
+        if integral_dte == "conventional":
+            self._init_integral_dte(y, t0)
         F = len(spec.feedback)
         hist = np.zeros((F, 2, self.history_capacity))
         hmeta = np.array([t0, self.history_spacing, 0.0, float(self.history_capacity)])
         h0 = self.solver.first_step if isinstance(self.solver, DormandPrince) and self.solver.first_step \
             else self.sample_period / 4
         return SimState(float(t0), y, drive, hist, hmeta, h0)
+
+    def adopt(self, state: SimState) -> SimState:
+        """``state`` (from a Simulator of the same model, any solver or step) as a state of this one.
+
+        Time, state vector (integral DTE included) and drive inputs carry over unchanged; the
+        delay history is resampled onto this Simulator's grid by the same linear interpolation
+        the kernel reads it with: exact when the spacing is unchanged; otherwise within the
+        interpolation's O(dt^2), and the value at most one new step past the last stored sample
+        is held (O(dt)). Without delayed feedback the carry is exact.
+        """
+        if state.y.shape != (self.model.n_state,):
+            raise ValueError(f"state has shape {state.y.shape}, this model's states have ({self.model.n_state},)")
+        out = SimState(state.t, state.y.copy(), state.drive.copy(),
+                       np.zeros((state.hist.shape[0], 2, self.history_capacity)),
+                       np.array([state.t, self.history_spacing, 0.0, float(self.history_capacity)]),
+                       state.h if isinstance(self.solver, DormandPrince) else self.sample_period / 4)
+        n_old = int(state.hmeta[HM_N])
+        if state.hist.shape[0] == 0 or n_old == 0:
+            return out
+        cap_old, h_old, t0_old = int(state.hmeta[HM_CAP]), state.hmeta[HM_H], state.hmeta[HM_T0]
+        first = max(0, n_old - cap_old)
+        t_old = t0_old + h_old * np.arange(first, n_old)
+        vals = state.hist[:, :, np.arange(first, n_old) % cap_old]
+        # RK4 pushes the history at every step start, so the new grid must end one new step
+        # before state.t (the next push lands on it); past the old last sample the value is held.
+        # Dormand-Prince pushes on its own grid, which may end at the old last sample.
+        t_last = state.t - self.history_spacing if isinstance(self.solver, RK4) else t_old[-1]
+        n_new = min(self.history_capacity, int(np.floor((t_last - t_old[0]) / self.history_spacing + 1e-9)) + 1)
+        if n_new < 1:
+            return out
+        t_new = t_last - self.history_spacing * np.arange(n_new - 1, -1, -1)
+        for f in range(state.hist.shape[0]):
+            for c in range(2):
+                out.hist[f, c, :n_new] = np.interp(t_new, t_old, vals[f, c])
+        out.hmeta[:] = (t_new[0], self.history_spacing, float(n_new), float(self.history_capacity))
+        return out
+
+    def with_solver(self, solver) -> "Simulator":
+        """A Simulator of the same model and sample period with another solver (e.g. RK4 step)."""
+        return Simulator(self.model, solver, self.sample_period)
 
     def _init_integral_dte(self, y, t0):
         """Start each integral DTE at the conventional value, so both forms agree at t0."""
@@ -226,11 +296,40 @@ class Simulator:
                              f"record a shorter time or use a longer sample period "
                              f"(limit {MAX_BLOCK_BYTES / 2**30:.0f} GiB)")
 
-    def advance(self, state: SimState, duration: float, drive: dict | None = None) -> Block:
+    def actuator_names(self) -> list[str]:
+        return [a.name for a in self.model.actuators]
+
+    def _actuation_array(self, state: SimState, actuation, n_samples: int) -> np.ndarray:
+        names = self.actuator_names()
+        act = np.zeros((len(names), ACT_V0 + n_samples))
+        act[:, ACT_T0] = state.t
+        act[:, ACT_DT] = self.sample_period
+        act[:, ACT_TSTEP] = state.t
+        for key, value in (actuation or {}).items():
+            if key not in names:
+                raise KeyError(f"no actuator named {key!r}; actuators: {names or '(none: compile_model(actuators=...))'}")
+            v = np.asarray(value, dtype=float)
+            if v.ndim == 0:
+                v = np.full(n_samples, float(v))
+            if v.shape != (n_samples,):
+                raise ValueError(f"actuation {key!r}: {v.shape} values for a block of {n_samples} samples; "
+                                 "expected one per sample or a scalar")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"actuation {key!r}: values must be finite")
+            act[names.index(key), ACT_V0:] = v
+        return act
+
+    def advance(self, state: SimState, duration: float, drive: dict | None = None,
+                actuation: dict | None = None) -> Block:
         """Integrate ``state`` in place over ``duration``; returns the block's samples.
 
         ``drive`` maps drive names to a value held over the block or a (start, end)
         pair ramped linearly across it; drives not named keep their last value.
+        ``actuation`` maps actuator names to one value per sample (or a scalar), each held
+        from its sample's time to the next; actuators not named are 0 for the block. RK4 steps
+        tile the sample intervals, so the hold is exact; a Dormand-Prince step that straddles a
+        sample boundary uses the value at its start (cap ``max_step`` at the sample period for
+        sample-exact actuation).
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration = {duration!r}: expected a time > 0")
@@ -241,6 +340,7 @@ class Simulator:
         self.check_sample_memory(duration)
         model, a = self.model, self.model.arrays
         ns, L, F = model.n_state, len(model.lines), len(model.spec.feedback)
+        act = self._actuation_array(state, actuation, n_samples)
         drv = self._drive_array(state, drive, duration)
         out_t = np.zeros(n_samples)
         out_y = np.zeros((n_samples, ns))
@@ -253,7 +353,7 @@ class Simulator:
         if isinstance(self.solver, RK4):
             n_steps = n_samples * self.decimation
             status, steps, n_done, t_reached = rk4_run(
-                a, state.y, state.t, self.solver.dt, n_steps, self.decimation, drv, state.hist, state.hmeta,
+                a, state.y, state.t, self.solver.dt, n_steps, self.decimation, drv, act, state.hist, state.hmeta,
                 ws, mv, tv, Q, self._k[:4], v[0],
                 self._line_out, self._fb_out, self._line_tmp, self._fb_tmp, out_t, out_y, out_lines, out_fb)
             rejected = events = 0
@@ -266,7 +366,7 @@ class Simulator:
             t_end = state.t + duration
             status, t_reached, h_next, n_done = dopri_run(
                 a, state.y, state.t, t_end, state.h, s.rtol, s.atol, h_max, s.min_step, s.max_steps, s.events,
-                self.sample_period, n_samples, self.history_spacing, drv, state.hist, state.hmeta,
+                self.sample_period, n_samples, self.history_spacing, drv, act, state.hist, state.hmeta,
                 ws, mv, tv, Q, self._k, v[0], v[1], v[2], v[3], v[4], *self._g,
                 self._line_out, self._fb_out, self._line_tmp, self._fb_tmp, out_t, out_y, out_lines, out_fb,
                 self._counters)
@@ -276,7 +376,8 @@ class Simulator:
             self._raise(status, t_reached, state.y, out_t, out_y, n_done)
         state.t = t_start + duration
         return Block(t_start, self.sample_period, out_t, out_y, out_lines, out_fb, model,
-                     steps=steps, rejected=rejected, events=events, rhs_evaluations=evals)
+                     steps=steps, rejected=rejected, events=events, rhs_evaluations=evals,
+                     actuation=act[:, ACT_V0:].T.copy())
 
     def _raise(self, status, t, y, out_t, out_y, n_done):
         names = self.model.state_names
