@@ -1,9 +1,31 @@
 """Exception types shared by the engine, the CLI and the nodes.
 
 Each carries the facts a user needs to act on it; the CLI prints ``str(err)``
-without a traceback.
+without a traceback and exits 2 (bad input) or 3 (a diverging integration).
+Only these types are "the user's input was wrong": anything else that escapes
+is a programming error and keeps its traceback.
+
+Each type also derives from the builtin a caller would naturally catch
+(ValueError, KeyError, ...), so ``except ValueError`` around engine calls keeps working.
 """
 from __future__ import annotations
+
+import reprlib
+
+# Values rendered into a message are bounded BEFORE rendering: repr() of a huge
+# structure (a YAML alias bomb expands to millions of nodes) is itself the cost.
+_SHOWN = reprlib.Repr()
+_SHOWN.maxlevel = 3
+_SHOWN.maxdict = _SHOWN.maxlist = _SHOWN.maxtuple = _SHOWN.maxset = 6
+_SHOWN.maxstring = _SHOWN.maxother = 60
+_SHOWN.maxlong = 40
+MAX_SHOWN = 80
+
+
+def shown(value) -> str:
+    """A short repr of ``value`` (at most MAX_SHOWN characters, cost bounded by the value's first items)."""
+    text = _SHOWN.repr(value)
+    return text if len(text) <= MAX_SHOWN else text[:MAX_SHOWN - 3] + "..."
 
 
 class GearDynamicsError(Exception):
@@ -11,11 +33,11 @@ class GearDynamicsError(Exception):
 
 
 class ConfigError(GearDynamicsError, ValueError):
-    """A model or node configuration is invalid.
+    """A model or node configuration (or a command-line flag) is invalid.
 
-    Names the source (file), the key path inside it, the offending value and
-    what was expected, e.g.
-    ``config/models/x.yaml: meshes[0].backlash_half_m = -1.0: expected a number >= 0``.
+    Names the source (file, or the command line), the key path inside it, the
+    offending value and what was expected, e.g.
+    ``config/models/x.yaml: meshes[0].backlash_half = -1.0: expected a number >= 0``.
     """
 
     def __init__(self, source: str, key: str, value, expected: str):
@@ -23,10 +45,31 @@ class ConfigError(GearDynamicsError, ValueError):
         self.key = key
         self.value = value
         self.expected = expected
-        shown = repr(value)
-        if len(shown) > 80:
-            shown = shown[:77] + "..."
-        super().__init__(f"{source}: {key} = {shown}: expected {expected}")
+        super().__init__(f"{source}: {key} = {shown(value)}: expected {expected}")
+
+
+class ModelError(GearDynamicsError, ValueError):
+    """A request that does not fit the model (outside any file): a drive mode, a solver option, a run too long."""
+
+
+class UnknownNameError(GearDynamicsError, KeyError):
+    """A name (drive, mesh, line, DOF) the model does not have; the message lists the ones it has."""
+
+    def __str__(self) -> str:          # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class OutputError(GearDynamicsError, OSError):
+    """An output file cannot be written (checked before a run, or failed while writing)."""
+
+    def __init__(self, flag: str, path, reason: str):
+        self.flag = flag
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{flag} {self.path}: cannot write ({reason})")
+
+    def __str__(self) -> str:          # OSError would format its args as (errno, strerror)
+        return f"{self.flag} {self.path}: cannot write ({self.reason})"
 
 
 class IntegrationDivergedError(GearDynamicsError, ArithmeticError):

@@ -6,7 +6,9 @@ file, key, value and what was expected. Pure: it knows nothing of files.
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from enum import Enum
+from typing import Any
 
 from gear_dynamics.errors import ConfigError
 
@@ -53,13 +55,22 @@ class Section:
             raise self.error(name, value, f"a number <= {max}")
         return float(value)
 
-    def integer(self, name: str, default=_MISSING, *, min=None) -> int:
+    def integer(self, name: str, default=_MISSING, *, min=None, max=None, why: str = "") -> int:
+        """An integer in [min, max]; ``why`` says what the upper bound protects (shown when it is hit)."""
         value = self.raw(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, value, "an integer")
         if min is not None and value < min:
             raise self.error(name, value, f"an integer >= {min}")
+        if max is not None and value > max:
+            raise self.error(name, value, f"an integer <= {max}" + (f" ({why})" if why else ""))
         return int(value)
+
+    def choice(self, name: str, kind: type[Enum], default=_MISSING):
+        """One member of the (str) enum ``kind``, given by its value."""
+        value = self.string(name, default if default is _MISSING else str(default.value),
+                            choices=[k.value for k in kind])
+        return kind(value)
 
     def string(self, name: str, default=_MISSING, *, choices: Iterable[str] | None = None) -> str:
         value = self.raw(name, default)
@@ -77,11 +88,11 @@ class Section:
             raise self.error(name, value, "true or false")
         return value
 
-    def section(self, name: str, default=_MISSING) -> "Section":
+    def section(self, name: str, default=_MISSING) -> Section:
         value = self.raw(name, default)
         return Section(value, self.source, self.key(name))
 
-    def sections(self, name: str, default=_MISSING) -> list["Section"]:
+    def sections(self, name: str, default=_MISSING) -> list[Section]:
         value = self.raw(name, default)
         if not isinstance(value, list):
             raise self.error(name, value, "a list of mappings")

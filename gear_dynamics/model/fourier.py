@@ -22,7 +22,7 @@ class FourierSeries:
     def n_harmonics(self) -> int:
         return len(self.cos)
 
-    def scaled(self, factor: float) -> "FourierSeries":
+    def scaled(self, factor: float) -> FourierSeries:
         return FourierSeries(self.mean * factor, self.cos * factor, self.sin * factor)
 
     def __call__(self, phase) -> np.ndarray:
@@ -82,3 +82,11 @@ def parse_series(sec: Section, *, mean_default: float | None = None) -> FourierS
         c[order - 1] = a
         s[order - 1] = b
     return FourierSeries(mean, c, s)
+
+
+def parse_series_value(sec: Section, key: str) -> FourierSeries:
+    """``key: 0.05`` (a constant) or ``key: {mean, harmonics}`` (a series in the mesh phase)."""
+    value = sec.raw(key)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return FourierSeries(sec.number(key))
+    return parse_series(sec.section(key))

@@ -1,0 +1,271 @@
+"""The model as data: frozen dataclasses for every part of a gear train, and the kinds as enums.
+
+Built by ``parsing.parse_model`` from a validated mapping; read by ``compile_model``.
+The kinds are ``StrEnum`` members, so they compare equal to the strings a YAML file
+holds (``mesh.type == "hypoid"``) and print as those strings.
+
+Units. ``units: SI``: mass kg, inertia kg m^2, length m, angle rad, time s,
+stiffness N/m (N m/rad between rotations), damping N s/m, force N, torque N m.
+``units: dimensionless``: the EV paper's normalised form (length / half
+backlash, time x natural frequency; see docs/models/README.md), every number
+as printed in the paper.
+
+Coordinates. Each body has generalised coordinates among ``x`` (axial),
+``y`` (transverse, along the mesh line of action), ``z`` (transverse, normal
+to the line of action), ``theta`` (spin about its axis), ``rot_y``, ``rot_z``
+(tilts). A DOF is named ``body.axis``. A gear's theta is counted positive in
+the direction in which it turns when driven, so rigid rolling gives
+``r_p theta_p = r_g theta_g``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+
+import numpy as np
+
+from gear_dynamics.errors import ModelError, UnknownNameError
+from gear_dynamics.model.fourier import FourierSeries
+
+
+class Units(StrEnum):
+    SI = "SI"
+    DIMENSIONLESS = "dimensionless"
+
+
+class Axis(StrEnum):
+    X = "x"            # axial
+    Y = "y"            # transverse, along the line of action
+    Z = "z"            # transverse, normal to the line of action
+    THETA = "theta"    # spin
+    ROT_Y = "rot_y"    # tilts
+    ROT_Z = "rot_z"
+
+    @property
+    def translational(self) -> bool:
+        return self in (Axis.X, Axis.Y, Axis.Z)
+
+
+class MeshType(StrEnum):
+    GENERIC = "generic"    # explicit lines and terms
+    SPUR = "spur"
+    HELICAL = "helical"
+    HYPOID = "hypoid"
+
+
+class MeshCoupling(StrEnum):
+    """Which motions a spur/helical mesh couples (AMT paper: bending-torsion-axial)."""
+    TORSIONAL = "torsional"
+    BENDING_TORSION = "bending_torsion"
+    BENDING_TORSION_AXIAL = "bending_torsion_axial"
+
+
+class DteForm(StrEnum):
+    CONVENTIONAL = "conventional"   # DTE from the displacements (hypoid paper eq. 9)
+    INTEGRAL = "integral"           # DTE integrated from the velocities (eq. 5): one extra state
+
+
+class LoadType(StrEnum):
+    CONSTANT = "constant"
+    HARMONIC = "harmonic"
+    ROAD_LOAD = "road_load"
+
+
+class DriveMode(StrEnum):
+    TORQUE = "torque"     # N m (or force) on the DOF
+    SPEED = "speed"       # kinematic: the DOF's speed follows the input
+
+
+class SolverMethod(StrEnum):
+    RK4 = "rk4"
+    DOPRI5 = "dopri5"
+
+
+# the plain tuples, for messages and callers that iterate the choices
+AXES = tuple(a.value for a in Axis)
+UNITS = tuple(u.value for u in Units)
+MESH_TYPES = tuple(t.value for t in MeshType)
+COUPLINGS = tuple(c.value for c in MeshCoupling)
+LOAD_TYPES = tuple(t.value for t in LoadType)
+
+
+@dataclass(frozen=True)
+class Dof:
+    name: str          # "body.axis"
+    body: str
+    axis: Axis
+    inertia: float     # mass for x/y/z, inertia for rotations
+
+
+@dataclass(frozen=True)
+class Term:
+    """One DOF's share in a mesh line's deflection: coefficient(Phi) * q."""
+    dof: str
+    coefficient: FourierSeries
+
+
+@dataclass(frozen=True)
+class MeshLine:
+    """One direction of a mesh (transverse, axial, or the whole line of action).
+
+    deflection = sum_terms coefficient(Phi) q - te_factor e(Phi); force =
+    stiffness_factor k(Phi) f_b(deflection) + damping d(deflection)/dt, with
+    the dead zone f_b of half width ``backlash_half``.
+    """
+    name: str
+    terms: tuple[Term, ...]
+    stiffness_factor: float = 1.0
+    te_factor: float = 1.0
+    backlash_half: float = 0.0
+    damping: float = 0.0            # absolute coefficient after resolving a ratio
+    damping_ratio: float | None = None
+    dte_form: DteForm = DteForm.CONVENTIONAL
+
+
+@dataclass(frozen=True)
+class Mesh:
+    name: str
+    type: MeshType
+    pinion: str | None
+    gear: str | None
+    teeth_pinion: int | None
+    teeth_gear: int | None
+    pinion_dof: str | None          # the pinion's and gear's spin DOFs (None for a generic mesh)
+    gear_dof: str | None
+    phase_dof: str | None           # mesh phase = teeth_pinion * q(phase_dof) + phase0
+    phase_frequency: float | None   # or mesh phase = frequency * t + phase0
+    phase0: float
+    stiffness: FourierSeries
+    transmission_error: FourierSeries
+    lines: tuple[MeshLine, ...]
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """Linear spring-damper network over ``dofs``: Q = -K q - C qdot."""
+    name: str
+    dofs: tuple[str, ...]
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+
+@dataclass(frozen=True)
+class RollingBearing:
+    """Rolling-element bearing: F = sum_i K_b delta_i^n H(delta_i), elements moving with the cage."""
+    name: str
+    dof_y: str
+    dof_z: str
+    dof_x: str | None
+    elements: int
+    contact_stiffness: float      # K_b, N/m^n
+    exponent: float               # 3/2 balls, 10/9 rollers
+    radial_clearance: float
+    contact_angle: float          # rad
+    cage_dof: str | None          # cage angle = cage_ratio * q(cage_dof) (+ cage_rate t)
+    cage_ratio: float
+    cage_rate: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class Load:
+    """External generalised force on one DOF.
+
+    constant: value. harmonic: amplitude cos(order Phi_mesh + phase) or
+    amplitude cos(frequency t + phase). road_load: -(C0 sgn(w) + C1 w|w|).
+    """
+    name: str
+    dof: str
+    type: LoadType
+    value: float = 0.0
+    amplitude: float = 0.0
+    order: int = 0
+    mesh: str | None = None
+    frequency: float = 0.0
+    phase: float = 0.0
+    c0: float = 0.0
+    c1: float = 0.0
+    speed_regularization: float = 0.1
+
+
+@dataclass(frozen=True)
+class Drive:
+    """An input set per block: a torque on a DOF, or its prescribed speed (kinematic drive)."""
+    name: str
+    dof: str
+    mode: DriveMode
+    value: float       # default input
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """Delayed feedback u = g_d s(t - tau_d) + g_v s'(t - tau_v), clipped to +-limit.
+
+    s is a mesh line's deflection (DTE) or a DOF; u acts through the same
+    coefficients (collocated actuation), as in the EV paper's controlled equation.
+    """
+    name: str
+    mesh: str | None
+    line: int
+    dof: str | None
+    displacement_gain: float
+    velocity_gain: float
+    displacement_delay: float
+    velocity_delay: float
+    limit: float       # inf for none
+    enabled: bool
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    name: str
+    units: Units
+    description: str
+    source: str
+    scales: dict
+    dofs: tuple[Dof, ...]
+    base_radius: dict
+    couplings: tuple[Coupling, ...]
+    bearings: tuple[RollingBearing, ...]
+    meshes: tuple[Mesh, ...]
+    loads: tuple[Load, ...]
+    drives: tuple[Drive, ...]
+    feedback: tuple[Feedback, ...]
+    initial_position: dict
+    initial_velocity: dict
+    solver: dict = field(default_factory=dict)
+    runaway_limit: float = 1e9
+
+    @property
+    def dof_names(self) -> list[str]:
+        return [d.name for d in self.dofs]
+
+    def dof_index(self, name: str) -> int:
+        names = self.dof_names
+        if name not in names:
+            raise UnknownNameError(f"no DOF named {name!r}; DOFs: {names}")
+        return names.index(name)
+
+    def with_drive(self, name: str, mode: str, value: float) -> ModelSpec:
+        """The same model with drive ``name`` switched to ``mode`` ("torque" N m or "speed" rad/s).
+
+        A rig may drive the gear train by torque (motor and brake torques) or
+        kinematically (a measured motor speed): one model file serves both.
+        """
+        if mode not in tuple(DriveMode):
+            raise ModelError(f"drive mode {mode!r}: expected torque or speed")
+        names = [d.name for d in self.drives]
+        if name not in names:
+            raise UnknownNameError(f"no drive named {name!r}; drives: {names}")
+        drives = tuple(replace(d, mode=DriveMode(mode), value=float(value)) if d.name == name else d
+                       for d in self.drives)
+        speed_dofs = [d.dof for d in drives if d.mode == DriveMode.SPEED]
+        if len(set(speed_dofs)) != len(speed_dofs):
+            raise ModelError(f"at most one speed drive per DOF, got {speed_dofs}")
+        return replace(self, drives=drives)
+
+    def mesh(self, name: str) -> Mesh:
+        for m in self.meshes:
+            if m.name == name:
+                return m
+        raise UnknownNameError(f"no mesh named {name!r}; meshes: {[m.name for m in self.meshes]}")
