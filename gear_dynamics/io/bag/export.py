@@ -1,0 +1,147 @@
+"""``bag export``: chosen fields of one topic to CSV or NPZ.
+
+Per-sample blocks (a message with ``sample_period``, ``header.stamp`` and per-sample
+arrays, i.e. MeshStateBlock and DampingCommand) are flattened to one row per
+sample: ``time`` = stamp + k * sample_period (s since the epoch), ``sample_index`` =
+first_sample_index + k, the block's scalar fields repeated, the arrays' k-th
+values. Any other message is one row: nested fields flattened with dots
+(``header.stamp.sec``), ``time`` = header.stamp when there is one, else the log time;
+byte arrays (CanFrame.data) as hex in CSV and as zero-padded rows in NPZ.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from gear_dynamics.io.bag.metadata import BagError
+from gear_dynamics.io.bag.reader import BagReader, message_class
+
+FORMATS = ("csv", "npz")
+
+
+class ExportError(BagError, ValueError):
+    """Bad export request: topic not in the bag, unknown field, unknown format."""
+
+
+def _is_block(cls) -> bool:
+    f = cls.get_fields_and_field_types()
+    return "sample_period" in f and "header" in f and any(t.startswith("sequence<") for t in f.values())
+
+
+def _flat_fields(cls, prefix="") -> list[tuple[str, str]]:
+    out = []
+    for name, typ in cls.get_fields_and_field_types().items():
+        if "/" in typ and not typ.startswith("sequence"):
+            pkg, msgname = typ.split("/")
+            sub = message_class(f"{pkg}/msg/{msgname}")
+            out += _flat_fields(sub, f"{prefix}{name}.") if sub is not None else []
+        else:
+            out.append((prefix + name, typ))
+    return out
+
+
+def _get(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _stamp_s(msg) -> float:
+    st = msg.header.stamp
+    return st.sec + st.nanosec * 1e-9
+
+
+def available_fields(type_name: str) -> list[str]:
+    cls = message_class(type_name)
+    if cls is None:
+        return []
+    return [n for n, _ in _flat_fields(cls)]
+
+
+def _rows(reader: BagReader, topic: str, cls, fields, start_ns, end_ns):
+    """(columns, list of row dicts) for the topic."""
+    block = _is_block(cls)
+    flat = dict(_flat_fields(cls))
+    seqs = [n for n, t in flat.items() if t.startswith("sequence<") and "." not in n]
+    if fields:
+        bad = [f for f in fields if f not in flat and f not in ("time", "sample_index", "log_time")]
+        if bad:
+            raise ExportError(f"{reader.path}: {topic}: no field {', '.join(bad)}; fields: {', '.join(flat)}")
+        chosen = [f for f in fields if f not in ("time", "sample_index", "log_time")]
+    else:
+        chosen = [n for n in flat if not n.startswith("header.")]
+    columns = ["time"] + (["sample_index"] if block else []) + ["log_time"] + chosen
+    rows = []
+    for m, msg in reader.decoded([topic], start_ns, end_ns):
+        if block:
+            lengths = {len(getattr(msg, s)) for s in seqs if s in chosen or not fields}
+            n = max(lengths) if lengths else 0
+            if len(lengths) > 1:
+                continue         # arrays of different length: the message contract says reject the block
+            t0, dt = _stamp_s(msg), msg.sample_period
+            scal = {c: _get(msg, c) for c in chosen if c not in seqs}
+            arrs = {c: np.asarray(getattr(msg, c)) for c in chosen if c in seqs}
+            for k in range(n):
+                row = {"time": t0 + k * dt, "sample_index": msg.first_sample_index + k, "log_time": m.log_time}
+                row.update(scal)
+                for c, a in arrs.items():
+                    row[c] = a[k].item()
+                rows.append(row)
+        else:
+            row = {"time": _stamp_s(msg) if "header" in cls.get_fields_and_field_types() else m.log_time / 1e9,
+                   "log_time": m.log_time}
+            for c in chosen:
+                v = _get(msg, c)
+                row[c] = bytes(v) if flat[c].startswith("sequence<uint8") or flat[c].startswith("uint8[") else (
+                    list(v) if flat[c].startswith("sequence") else v)
+            rows.append(row)
+    return columns, rows
+
+
+def export_bag(path, topic: str, out, fields=None, fmt: str | None = None, start_ns=None, end_ns=None) -> dict:
+    """Write the topic's chosen fields to ``out`` (.csv or .npz); returns {rows, columns, damage, path}."""
+    reader = BagReader(path)
+    out = Path(out)
+    fmt = fmt or out.suffix.lstrip(".").lower()
+    if fmt not in FORMATS:
+        raise ExportError(f"{out}: format {fmt!r}: expected one of {', '.join(FORMATS)} (or a .csv/.npz name)")
+    topics = reader.topics()
+    if topic not in topics:
+        raise ExportError(f"{reader.path}: no topic {topic}; topics: {', '.join(sorted(topics)) or 'none'}")
+    cls = message_class(topics[topic].type)
+    if cls is None:
+        raise ExportError(f"{reader.path}: {topic} has type {topics[topic].type}, which is not installed here")
+    columns, rows = _rows(reader, topic, cls, fields, start_ns, end_ns)
+    if fmt == "csv":
+        with open(out, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(columns)
+            for r in rows:
+                w.writerow([_csv_value(r.get(c)) for c in columns])
+    else:
+        arrays = {}
+        for c in columns:
+            vals = [r.get(c) for r in rows]
+            if vals and isinstance(vals[0], (bytes, list)):
+                width = max(len(v) for v in vals)
+                a = np.zeros((len(vals), width), dtype=np.uint8 if isinstance(vals[0], bytes) else float)
+                for i, v in enumerate(vals):
+                    a[i, :len(v)] = list(v)
+                arrays[c] = a
+            else:
+                arrays[c] = np.asarray(vals)
+        np.savez(out, **arrays)
+    return {"rows": len(rows), "columns": columns, "damage": reader.damage, "path": out,
+            "unknown": reader.unknown_types_warning()}
+
+
+def _csv_value(v):
+    if isinstance(v, bytes):
+        return v.hex()
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list):
+        return " ".join(repr(x) for x in v)
+    return v

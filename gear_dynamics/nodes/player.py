@@ -1,0 +1,243 @@
+"""player: publish a bag's messages with their recorded timing (real rclpy, serialized bytes).
+
+    gear-dynamics bag play bags/run1 --rate 2 --topics /rig/drive --remap /rig/drive:=/rig/drive_replay
+    ros2 run gear_dynamics player bags/run1 --clock
+
+Each message goes out as recorded: its CDR bytes are published unchanged
+(``Publisher.publish(bytes)``), so a subscriber receives exactly what the live
+subscribers did. Message k is sent at wall time ``t0 + (log_time_k - log_time_0) / rate``
+(``log_time`` = the recorder's receive time). Publishers use the first QoS profile
+the topic's publishers offered when recorded (depth at least 100). ``--clock``
+publishes ``/clock`` (rosgraph_msgs/Clock) with the bag time at ``--clock-rate`` Hz,
+for nodes run with ``use_sim_time``. Topics whose type is not installed are skipped
+with a warning that lists them. A damaged bag plays up to the damage.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+
+MIN_DEPTH = 100
+
+
+def parse_remap(items) -> dict:
+    """``["FROM:=TO", ...]`` -> {FROM: TO}."""
+    from gear_dynamics.errors import ConfigError
+    out = {}
+    for item in items or []:
+        src, sep, dst = item.partition(":=")
+        if not sep or not src.startswith("/") or not dst.startswith("/"):
+            raise ConfigError("bag play", "--remap", item, "FROM:=TO with absolute topic names (/a:=/b)")
+        out[src] = dst
+    return out
+
+
+@dataclass
+class PlayStats:
+    published: dict = field(default_factory=dict)     # output topic -> count
+    skipped_types: dict = field(default_factory=dict)  # type -> message count
+    loops: int = 0
+    wall_time: float = 0.0
+    damage: list = field(default_factory=list)
+
+    @property
+    def total(self) -> int:
+        return sum(self.published.values())
+
+
+class Player:
+    """Plays one bag into the ROS graph from its own node (``node_name``)."""
+
+    def __init__(self, bag, *, rate: float = 1.0, loop: bool = False, topics=None, remap: dict | None = None,
+                 clock: bool = False, clock_rate: float = 100.0, start: float = 0.0, duration: float | None = None,
+                 delay: float = 0.5, wait_subscribers: float = 0.0, node_name: str = "player", context=None,
+                 log=None):
+        from gear_dynamics.errors import ConfigError
+        from gear_dynamics.io.bag import BagReader
+        if not rate > 0:
+            raise ConfigError("bag play", "--rate", rate, "a number > 0")
+        if start < 0 or (duration is not None and duration <= 0):
+            raise ConfigError("bag play", "--start/--duration", (start, duration), "start >= 0 s and duration > 0 s")
+        self.reader = BagReader(bag)
+        self.rate = float(rate)
+        self.loop = loop
+        self.remap = dict(remap or {})
+        self.clock = clock
+        self.clock_period = 1.0 / clock_rate if clock_rate > 0 else 0.01
+        self.start = start
+        self.duration = duration
+        self.delay = delay
+        self.wait_subscribers = wait_subscribers
+        self.log = log or (lambda text: print(text, file=sys.stderr))
+        self.stats = PlayStats()
+        infos = self.reader.topics()
+        wanted = set(topics) if topics else None
+        if wanted:
+            unknown = sorted(wanted - set(infos))
+            if unknown:
+                self.log(f"warning: {self.reader.path}: no topic {', '.join(unknown)} in the bag")
+        self.topics = {n: t for n, t in infos.items() if wanted is None or n in wanted}
+        self.node_name = node_name
+        self.context = context
+        self.node = None
+        self.publishers = {}
+
+    def _setup(self):
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+
+        from gear_dynamics.io.bag.metadata import default_qos, qos_profile
+        from gear_dynamics.io.bag.reader import message_class
+        if self.context is None and not rclpy.ok():
+            rclpy.init()
+            self._owns_context = True
+        else:
+            self._owns_context = False
+        self.node = rclpy.create_node(self.node_name, context=self.context)
+        missing = {}
+        for name, t in self.topics.items():
+            cls = message_class(t.type)
+            if cls is None:
+                missing[t.type] = name
+                continue
+            qd = dict(t.offered_qos_profiles[0]) if t.offered_qos_profiles else default_qos()
+            qd["depth"] = max(int(qd.get("depth", 0) or 0), MIN_DEPTH)
+            self.publishers[name] = self.node.create_publisher(cls, self.remap.get(name, name), qos_profile(qd))
+        if missing:
+            self.log(f"warning: {self.reader.path}: not playing topics of types not installed here: "
+                     + ", ".join(f"{n} ({ty})" for ty, n in sorted(missing.items())))
+        self.clock_pub = self.node.create_publisher(Clock, "/clock", 10) if self.clock else None
+
+    def _wait_for_subscribers(self) -> None:
+        end = time.monotonic() + self.wait_subscribers
+        while time.monotonic() < end:
+            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+                return
+            time.sleep(0.05)
+        lonely = [n for n, p in self.publishers.items() if p.get_subscription_count() == 0]
+        if lonely:
+            self.log(f"warning: no subscriber after {self.wait_subscribers:g} s on {', '.join(lonely)}")
+
+    def _bag_start(self) -> int:
+        if self.reader.metadata is not None:
+            start = int((self.reader.metadata.get("starting_time") or {}).get("nanoseconds_since_epoch", 0))
+            if start > 0:
+                return start
+        for m in self.reader.messages():
+            return m.log_time
+        return 0
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        self.clock_pub.publish(c)
+
+    def _sleep_until(self, wall_target: float, wall0: float, bag0: int) -> None:
+        """Sleep until the wall time; tick /clock meanwhile when asked."""
+        while True:
+            now = time.monotonic()
+            left = wall_target - now
+            if self.clock_pub is not None and now >= self._next_clock:
+                self._publish_clock(bag0 + (now - wall0) * self.rate * 1e9)
+                self._next_clock = now + self.clock_period
+            if left <= 0:
+                return
+            step = left if self.clock_pub is None else min(left, max(0.0, self._next_clock - now))
+            time.sleep(min(step, 0.05) if step > 0 else 0)
+
+    def run(self) -> PlayStats:
+        t_begin = time.monotonic()
+        self._setup()
+        try:
+            if self.wait_subscribers > 0:
+                self._wait_for_subscribers()
+            if self.delay > 0:
+                time.sleep(self.delay)
+            bag_start = self._bag_start()
+            first = bag_start + int(self.start * 1e9)
+            last = first + int(self.duration * 1e9) if self.duration is not None else None
+            names = set(self.publishers)
+            while True:
+                wall0 = time.monotonic()
+                self._next_clock = wall0
+                for m in self.reader.messages(names, first, last):
+                    self._sleep_until(wall0 + (m.log_time - first) / 1e9 / self.rate, wall0, first)
+                    out = self.remap.get(m.topic, m.topic)
+                    self.publishers[m.topic].publish(m.data)
+                    self.stats.published[out] = self.stats.published.get(out, 0) + 1
+                self.stats.loops += 1
+                self.stats.damage = list(self.reader.damage)
+                if not self.loop or not self.stats.total:
+                    break
+            from rclpy.duration import Duration
+            for p in self.publishers.values():
+                p.wait_for_all_acked(Duration(seconds=5))
+            for d in self.stats.damage:
+                self.log(f"error: {d}; played the {d.messages_before} messages before it")
+        finally:
+            self.stats.wall_time = time.monotonic() - t_begin
+            self.close()
+        return self.stats
+
+    def close(self) -> None:
+        import rclpy
+        if self.node is not None:
+            self.node.destroy_node()
+            self.node = None
+        if getattr(self, "_owns_context", False):
+            rclpy.try_shutdown()
+            self._owns_context = False
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("bag", help="bag folder (metadata.yaml + .mcap files) or one .mcap file")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2 = twice as fast)")
+    p.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish topic FROM as TO")
+    p.add_argument("--clock", action="store_true", help="publish /clock with the bag time")
+    p.add_argument("--clock-rate", type=float, default=100.0, help="/clock messages per second (Hz)")
+    p.add_argument("--start", type=float, default=0.0, help="skip the first S seconds of the bag")
+    p.add_argument("--duration", type=float, default=None, help="play D seconds of the bag (bag time)")
+    p.add_argument("--delay", type=float, default=0.5,
+                   help="seconds to wait after creating the publishers, for discovery (default 0.5)")
+    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                   help="wait up to S seconds until every played topic has a subscriber")
+
+
+def play(args) -> int:
+    from gear_dynamics.io.bag import BagReader  # noqa: F401  (import errors surface before rclpy starts)
+    player = Player(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, remap=parse_remap(args.remap),
+                    clock=args.clock, clock_rate=args.clock_rate, start=args.start, duration=args.duration,
+                    delay=args.delay, wait_subscribers=args.wait_for_subscribers)
+    try:
+        stats = player.run()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    per = ", ".join(f"{t} {n}" for t, n in sorted(stats.published.items())) or "nothing"
+    print(f"played {stats.total} messages in {stats.wall_time:.2f} s ({stats.loops} pass(es)): {per}")
+    return 0
+
+
+def main(argv=None) -> int:
+    """``ros2 run gear_dynamics player BAG [options]`` (the same options as ``bag play``)."""
+    from gear_dynamics.errors import GearDynamicsError
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--ros-args" in argv:           # ros2 run/launch append ROS arguments: not ours
+        argv = argv[:argv.index("--ros-args")]
+    p = argparse.ArgumentParser(prog="player", description=__doc__.splitlines()[0])
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        return play(args)
+    except GearDynamicsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
