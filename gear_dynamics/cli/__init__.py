@@ -22,6 +22,7 @@ EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 # Modules under gear_dynamics/cli/ that add subcommands, in --help order. One line per module.
 COMMANDS = [
     "engine",        # validate, simulate
+    "bag",           # bag info|play|export|recover|import-can
 ]
 
 
