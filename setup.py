@@ -14,6 +14,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # name = module:function. One line per executable.
 CONSOLE_SCRIPTS = [
     'gear-dynamics = gear_dynamics.cli:main',
+    'recorder = gear_dynamics.nodes.recorder:main',
+    'player = gear_dynamics.nodes.player:main',
 ]
 
 
