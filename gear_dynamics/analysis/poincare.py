@@ -13,12 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 # The p-cycle return distance must be below this fraction of the signal's spread (DTE and DTE-rate
-# peak-to-peak over the window) to call the motion period-p. Interpolating between samples leaves
-# an error that varies from crossing to crossing; 1 % clears it at 15 samples per mesh cycle (the
-# live suite's coarsest case) while a period-2 orbit whose two points lie closer than 1 % of the
-# spread is reported as period-1.
-PERIOD_RELATIVE_TOLERANCE = 1e-2
-MAX_PERIOD = 8
+# peak-to-peak over the window) to call the motion period-p. It has to clear the interpolation
+# error between samples (varies from crossing to crossing) and the last of a decaying transient
+# (the AMT model's idler still drifts ~1 % of the DTE spread 0.5 s after a speed step); a
+# period-2 orbit whose two points lie closer than 2 % of the spread is reported as period-1.
+PERIOD_RELATIVE_TOLERANCE = 2e-2
+# A mesh coupled to another mesh on the same shaft repeats once per pinion revolution, not per
+# mesh cycle: the AMT model's first pair (17 teeth) sampled once per its mesh cycle is period-17.
+MAX_PERIOD = 64
 MIN_RETURNS = 3          # a period-p claim needs at least this many p-cycle returns in the window
 
 

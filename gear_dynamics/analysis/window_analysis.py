@@ -14,8 +14,13 @@
 Verdict and severity (severity uses the diagnostic levels 0 OK, 1 WARN, 2 ERROR):
 
 - UNKNOWN, OK: fewer than MIN_SAMPLES samples or MIN_CYCLES mesh cycles, or non-finite samples;
-- UNSTABLE, ERROR: chaos: K > K_CHAOS with lambda > 0, or no period with a broadband spectrum
-  (less than LINE_FRACTION_MIN of the DTE energy in the dominant lines);
+- a section that repeats (period p > 0) is regular, whatever K and lambda say: a finite window of
+  a long-period motion (the AMT pair is period-17, once per pinion revolution) can give K ~ 0.4;
+- UNSTABLE, ERROR: chaos: no period, and K > K_CHAOS with lambda > 0 at a steady speed (the mesh
+  frequency changed less than SPEED_CHANGE_MAX over the window: a trend in the section makes the
+  0-1 test read diffusion), or no period with a broadband order spectrum (less than
+  LINE_FRACTION_MIN of the DTE energy in the dominant lines; order tracking keeps a run-up's
+  lines sharp, so this rule holds at any speed);
 - STABLE, WARN: a regular response with impacts (single- or double-sided);
 - STABLE, OK: regular, no impact.
 """
@@ -42,6 +47,7 @@ K_CHAOS = 0.5                # 0-1 test: K ~ 0 regular, ~ 1 chaotic; the midpoin
 LINE_FRACTION_MIN = 0.5      # "broadband": less than half the DTE energy in the dominant lines
 SECTION_POINTS_MAX = 1000    # newest section points the 0-1 test and Lyapunov use (cost cap)
 ZERO_ONE_C_COUNT = 32        # frequencies c for the live test (the paper's 100 costs 3x more)
+SPEED_CHANGE_MAX = 0.02      # relative change of the mesh frequency over the window for "steady speed"
 
 
 @dataclass(frozen=True)
@@ -109,6 +115,7 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
                           n_dominant)
     sec = poincare_section(phase, dte, rate, sample_period, poincare_phase)
     cycles = abs(phase[-1] - phase[0]) / (2 * math.pi)
+    speed_change = relative_speed_change(phase, sample_period)
     scale = np.array([np.ptp(dte), np.ptp(rate)])
     period = poincare_period(sec.points(), scale) if len(sec) else 0
     obs = sec.dte[-SECTION_POINTS_MAX:]
@@ -132,23 +139,43 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
                 separated_fraction=regime.separated_fraction, back_side_fraction=regime.back_side_fraction,
                 pinion_teeth=st.pinion_teeth, line_fraction=spec.line_fraction,
                 section_dte=sec.dte, section_dte_rate=sec.dte_rate)
-    verdict, severity, reason = classify(cycles, period, k, lam, spec.line_fraction, regime)
+    verdict, severity, reason = classify(cycles, period, k, lam, spec.line_fraction, regime, speed_change)
     return WindowAnalysis(verdict=verdict, verdict_reason=reason, severity=severity, **base)
 
 
-def classify(cycles: float, period: int, k: float, lam: float, line_fraction: float, regime):
+def relative_speed_change(mesh_phase, sample_period: float) -> float:
+    """|mesh frequency over the last tenth - over the first tenth| / the window's mean."""
+    phi = np.asarray(mesh_phase, float)
+    n = len(phi)
+    m = max(n // 10, 2)
+    if n < 2 * m:
+        return math.nan
+    first = (phi[m - 1] - phi[0]) / ((m - 1) * sample_period)
+    last = (phi[-1] - phi[-m]) / ((m - 1) * sample_period)
+    mean = (phi[-1] - phi[0]) / ((n - 1) * sample_period)
+    return abs(last - first) / abs(mean) if mean != 0 else math.inf
+
+
+def classify(cycles: float, period: int, k: float, lam: float, line_fraction: float, regime,
+             speed_change: float = 0.0):
     """(verdict, severity, reason) from the indicators (see the module docstring)."""
     contact = regime.name
     if regime.regime != REGIME_UNKNOWN and regime.impacts:
         contact += f" (separated {_pct(regime.separated_fraction)}, back side {_pct(regime.back_side_fraction)})"
     if cycles < MIN_CYCLES:
         return VERDICT_UNKNOWN, SEVERITY_OK, f"not enough mesh cycles ({cycles:.1f} < {MIN_CYCLES}); {contact}"
-    if math.isfinite(k) and k > K_CHAOS and math.isfinite(lam) and lam > 0:
+    steady = not (speed_change > SPEED_CHANGE_MAX)
+    if period == 0 and steady and math.isfinite(k) and k > K_CHAOS and math.isfinite(lam) and lam > 0:
         return VERDICT_UNSTABLE, SEVERITY_ERROR, f"chaotic: 0-1 K {k:.2f}, Lyapunov {lam:+.3g} 1/s; {contact}"
     if period == 0 and math.isfinite(line_fraction) and line_fraction < LINE_FRACTION_MIN:
         return (VERDICT_UNSTABLE, SEVERITY_ERROR,
                 f"not periodic, broadband ({_pct(line_fraction)} of the DTE energy in the dominant lines); {contact}")
-    motion = f"period-{period}" if period else "not periodic (quasi-periodic or transient)"
+    if period:
+        motion = f"period-{period}"
+    elif steady:
+        motion = "not periodic (quasi-periodic or transient)"
+    else:
+        motion = f"not periodic, speed changing ({_pct(speed_change)} in the window)"
     if regime.impacts:
         return VERDICT_STABLE, SEVERITY_WARN, f"{motion}, impacts: {contact}"
     return VERDICT_STABLE, SEVERITY_OK, f"{motion}, no impact"

@@ -23,6 +23,8 @@ EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 COMMANDS = [
     "engine",        # validate, simulate
     "bag",           # bag info|play|export|recover|import-can
+    "stability_map", # stability-map (analysis/stability_map.py format)
+    "sweep",         # sweep (bifurcation diagrams on Dask)
 ]
 
 
@@ -36,13 +38,16 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one subcommand. Only the package's own errors (GearDynamicsError: bad input, a diverging
+    integration, an unwritable output) become one line on stderr with exit code 2 or 3; anything
+    else is a programming error and keeps its traceback."""
     args = parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
     except IntegrationDivergedError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_DIVERGED
-    except (GearDynamicsError, ValueError, KeyError) as err:
+    except GearDynamicsError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
