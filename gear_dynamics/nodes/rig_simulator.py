@@ -1,0 +1,491 @@
+"""rig_simulator: the dynamometer side of the rig's CAN bus, for work without a rig (docs/can.md).
+
+    ros2 run gear_dynamics rig_simulator --ros-args -p profile:=run_up -p end_rpm:=12000.0
+    gear-dynamics rig-sim --profile run_up --end-rpm 12000      # the same node
+
+- creates a pseudo-terminal pair and plays a slcan USB-CAN adapter on it (``pty_link`` names
+  the slave: the ``channel`` can_bridge opens); logs ``pty ready: <path>`` once it exists;
+- sends the drive-motor and brake status frames and both heartbeats at the DBC's cycle times:
+  motor speed = a first-order response (``motor_time_constant``) to the drive profile
+  (``gear_dynamics.hil.profiles``), motor torque = profile torque + ``rig_inertia`` x dw/dt,
+  brake torque = profile brake torque + ``brake_c0`` + ``brake_c1`` w^2;
+- decodes the suite's command frames: counts them, logs the latest (at most once a second),
+  and adds a torque command to the reported brake torque only if ``apply_command_torque``;
+- optionally (``publish_measured``) publishes a "measured" DTE on ``/rig/measured``: the engine
+  run kinematically on the simulator's own motor speed with a perturbed copy of the model and
+  Gaussian sensor noise, as MeshStateBlock blocks (SOURCE_SIMULATOR, model "<model>+perturbed").
+
+The profile's time 0 is the node's start (logged as ``profile start: <unix time>``). The plain
+parts (the motor response, the brake law, the perturbed model, the measured stream) are the
+classes above the node and are tested without ROS.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import sys
+import threading
+import time
+
+import numpy as np
+from rclpy.node import Node
+
+from gear_dynamics.errors import ConfigError
+from gear_dynamics.hil.profiles import KINDS, RPM, DriveProfile, from_parameters
+from gear_dynamics.io.can_codec import (
+    NMT_OPERATIONAL,
+    DampingFrame,
+    FrameDecoder,
+    FrameEncoder,
+    RawFrame,
+    RigDatabase,
+)
+from gear_dynamics.nodes import topics
+from gear_dynamics.nodes.can_bridge import ros_time
+from gear_dynamics.nodes.diagnostics import OK, WARN, Diagnostics
+from gear_dynamics.nodes.parameters import Param, declare_parameters
+
+NODE_NAME = "rig_simulator"
+
+
+def default_pty_link() -> str:
+    """One link per ROS domain, so parallel suites on one machine do not share a bus."""
+    return f"/tmp/gear_dynamics_rig_{os.environ.get('ROS_DOMAIN_ID', '0').strip() or '0'}.pty"
+
+
+# ----------------------------------------------------------------------------- plain rig models
+
+class FirstOrderMotor:
+    """Speed of a drive whose speed control lags its setpoint: tau dw/dt = w_set(t) - w.
+
+    ``w_set`` is the profile's piecewise-linear speed; on a segment w_set = a + b s the exact
+    solution is w(s) = w_set(s) - b tau + (w0 - a + b tau) exp(-s / tau), applied segment by
+    segment, so the response is exact at any query time (no integration step). Queries must be
+    non-decreasing in time. tau = 0 follows the profile exactly.
+    """
+
+    def __init__(self, profile: DriveProfile, tau: float, w0: float | None = None):
+        self.profile = profile
+        self.tau = float(tau)
+        self.t = 0.0
+        self.w = float(profile.at(0.0).speed if w0 is None else w0)
+
+    def _segment(self, s: float):
+        """(setpoint at s from the right, slope, end of the linear piece) of the profile at time s."""
+        tt, ww = self.profile.time, self.profile.speed
+        j = int(np.searchsorted(tt, s, side="right"))
+        if j >= len(tt):
+            return float(ww[-1]), 0.0, math.inf
+        if j == 0:
+            return float(ww[0]), 0.0, float(tt[0])
+        t0, t1 = tt[j - 1], tt[j]
+        b = (ww[j] - ww[j - 1]) / (t1 - t0)
+        return float(ww[j - 1] + b * (s - t0)), float(b), float(t1)
+
+    def speed(self, t: float) -> float:
+        """Motor speed at profile time t, rad/s."""
+        if t < self.t:
+            raise ValueError(f"motor queried at t={t!r} before the last query {self.t!r}")
+        if self.tau == 0.0:
+            self.t, self.w = t, self.profile.at(t).speed
+            return self.w
+        while self.t < t:
+            a, b, end = self._segment(self.t)
+            s1 = min(end, t)
+            h = s1 - self.t
+            e = math.exp(-h / self.tau)
+            self.w = (a + b * h) - b * self.tau + (self.w - a + b * self.tau) * e
+            self.t = s1
+        return self.w
+
+    def acceleration(self) -> float:
+        """dw/dt at the last queried time, rad/s^2."""
+        a, b, _ = self._segment(self.t)
+        if self.tau == 0.0:
+            return b
+        return (a - self.w) / self.tau
+
+
+def brake_torque(profile_torque: float, speed: float, c0: float, c1: float) -> float:
+    """Brake torque: the profile's setpoint plus a speed-dependent absorber law c0 + c1 w^2 (N m).
+
+    The speed-dependent part resists rotation (sign of w), like a water-brake or fan load.
+    """
+    return profile_torque + math.copysign(c0 + c1 * speed * speed, speed) if speed != 0.0 else profile_torque
+
+
+def perturbed_model_data(data: dict, stiffness_error: float, damping_error: float) -> dict:
+    """A copy of a model's YAML mapping with every mesh's stiffness x (1 + stiffness_error) and
+    damping x (1 + damping_error): the "real" rig that differs from the model."""
+    out = copy.deepcopy(data)
+    ks, kd = 1.0 + stiffness_error, 1.0 + damping_error
+    for mesh in out.get("meshes", []) or []:
+        st = mesh.get("stiffness")
+        if isinstance(st, dict):
+            if "geometry" in st:
+                # geometry stiffness is divided by its scale: a smaller scale is a stiffer mesh
+                if "scale" in st:
+                    st["scale"] = float(st["scale"]) / ks
+                else:
+                    units = (out.get("model") or {}).get("units", "SI")
+                    base = 1.0 if units == "SI" else float((out["model"].get("scales") or {})["stiffness_N_per_m"])
+                    st["scale"] = base / ks
+            else:
+                if "mean" in st:
+                    st["mean"] = float(st["mean"]) * ks
+                for h in st.get("harmonics", []) or []:
+                    for key in ("amplitude", "cos", "sin"):
+                        if key in h:
+                            h[key] = float(h[key]) * ks
+        dm = mesh.get("damping")
+        if isinstance(dm, dict):
+            for key in ("coefficient", "ratio"):
+                if key in dm:
+                    dm[key] = float(dm[key]) * kd
+    name = (out.get("model") or {}).get("name", "model")
+    out.setdefault("model", {})["name"] = f"{name}+perturbed"
+    return out
+
+
+class MeasuredStream:
+    """The "measured" DTE: a perturbed model driven kinematically by the rig's motor speed.
+
+    ``next_block()`` integrates one block (profile time [k T, (k+1) T)) with the drive speed
+    ramped from the motor's speed at the block's start to its end, adds Gaussian noise
+    (``noise_dte`` m, seeded) to the DTE and returns (k, block start time, {mesh: arrays}).
+    The RK4 step gives ``steps_per_mesh_period`` steps per mesh period at the profile's top
+    speed (never coarser than the model file's own step, which keeps the stiff shaft modes
+    stable at low speed).
+    """
+
+    def __init__(self, model_name: str, profile: DriveProfile, motor_tau: float, *, drive: str = "motor",
+                 stiffness_error: float = 0.05, damping_error: float = 0.1, noise_dte: float = 1e-7,
+                 seed: int = 1, block_s: float = 0.02, steps_per_mesh_period: int = 64, decimation: int = 4):
+        from gear_dynamics.io.config_loader import load_yaml
+        from gear_dynamics.io.models import resolve_model_path
+        from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
+        from gear_dynamics.model.timing import step_for_mesh
+        path = resolve_model_path(model_name)
+        data = perturbed_model_data(load_yaml(path), stiffness_error, damping_error)
+        spec = parse_model(data, source=f"{path} (perturbed)")
+        names = [d.name for d in spec.drives]
+        if drive not in names:
+            raise ConfigError(f"node {NODE_NAME}", "parameter measured_drive", drive, f"one of {names}")
+        ref = compile_model(spec)                      # the model as its file drives it: its own step
+        spm_file = int(spec.solver.get("steps_per_mesh_period", 64))
+        dt_file = spec.solver.get("dt") or step_for_mesh(ref, spm_file)
+        self.motor = FirstOrderMotor(profile, motor_tau)
+        w0 = self.motor.speed(0.0)
+        spec = spec.with_drive(drive, "speed", w0)
+        self.model = compile_model(spec)
+        w_top = float(np.max(np.abs(profile.speed)))
+        dt = float(dt_file)
+        if w_top > 0:
+            dv = np.array([d.value for d in spec.drives], float)
+            dv[names.index(drive)] = w_top
+            dt = min(dt, step_for_mesh(self.model, steps_per_mesh_period, drive_values=dv))
+        self.dt = dt
+        self.sample_period = dt * decimation
+        n = max(1, int(round(block_s / self.sample_period)))
+        self.block_s = n * self.sample_period
+        self.samples_per_block = n
+        self.sim = Simulator(self.model, RK4(dt), self.sample_period)
+        self.drive = drive
+        y0 = self.model.initial_state()
+        nd = self.model.n_dof
+        dof = spec.drives[names.index(drive)].dof
+        v_ref = y0[nd + spec.dof_index(dof)]
+        # start in rigid rolling at the motor's initial speed (the file's initial conditions scaled)
+        y0[nd:2 * nd] *= (w0 / v_ref) if v_ref != 0 else 0.0
+        self.state = self.sim.initial_state(y0, drive={drive: w0})
+        self.model_name = spec.name
+        self.meshes = [m.name for m in spec.meshes]
+        self.noise_dte = float(noise_dte)
+        self.rng = np.random.default_rng(seed)
+        self.k = 0
+
+    def skip_to(self, k: int) -> None:
+        """Jump to block k (catching up after falling behind the wall clock); the speed jumps too."""
+        self.k = max(self.k, k)
+
+    def next_block(self):
+        k = self.k
+        ta, tb = k * self.block_s, (k + 1) * self.block_s
+        if self.state.t < ta - 1e-12:      # skipped blocks: move the model's clock with the rig's
+            self.state.t = ta
+        wa = self.motor.speed(ta)
+        wb = self.motor.speed(tb)
+        block = self.sim.advance(self.state, self.block_s, drive={self.drive: (wa, wb)})
+        out = {}
+        for name in self.meshes:
+            ms = block.mesh(name)
+            dte = ms.dte + self.rng.normal(0.0, self.noise_dte, len(ms.dte)) if self.noise_dte > 0 else ms.dte
+            out[name] = (dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.gear_speed, ms.mesh_phase, ms.contact)
+        self.k = k + 1
+        return k, ta, out
+
+
+# ----------------------------------------------------------------------------- parameters
+
+PARAMS = [
+    Param("pty_link", "", "path of the pty slave link the bridge opens as its slcan channel "
+          "('' = /tmp/gear_dynamics_rig_<ROS_DOMAIN_ID>.pty)"),
+    Param("interface", "pty", "bus: pty (this node is the slcan adapter on a pty it creates), or a python-can "
+          "interface (virtual in one process, socketcan on a rig PC) with `channel`",
+          choices=("pty", "virtual", "socketcan")),
+    Param("channel", "rig_sim", "python-can channel when interface is not pty"),
+    Param("dbc_path", "", "DBC file ('' = the package's config/rig.dbc)"),
+    Param("profile", "run_up", "drive profile", choices=KINDS),
+    Param("speed_rpm", 0.0, "constant: the speed; run_up: the start speed", "rpm", low=-15000.0, high=15000.0),
+    Param("end_rpm", 12000.0, "run_up: the end speed", "rpm", low=-15000.0, high=15000.0),
+    Param("ramp_s", 10.0, "run_up: ramp duration", "s", low=1e-3, high=1e6),
+    Param("hold_s", 5.0, "run_up: hold at the end speed", "s", low=0.0, high=1e6),
+    Param("start_hold_s", 0.0, "run_up: hold at the start speed before the ramp", "s", low=0.0, high=1e6),
+    Param("step_times_s", [0.0, 2.0, 4.0], "steps: times the speeds start (from 0, non-decreasing)", "s"),
+    Param("step_speeds_rpm", [1000.0, 3000.0, 6000.0], "steps: speed from each time on", "rpm"),
+    Param("motor_torque", 0.0, "profile motor torque setpoint", "N m", low=-1600.0, high=1600.0),
+    Param("brake_torque", 0.0, "profile brake torque setpoint", "N m", low=-3200.0, high=3200.0),
+    Param("csv_path", "", "csv: time_s, speed_rpm[, motor_torque_Nm, brake_torque_Nm]"),
+    Param("motor_time_constant", 0.05, "first-order lag of the drive's speed control (0 = exact profile)", "s",
+          low=0.0, high=100.0),
+    Param("rig_inertia", 0.05, "rotating inertia the motor accelerates (its torque = profile + J dw/dt)",
+          "kg m^2", low=0.0, high=100.0),
+    Param("brake_c0", 0.0, "speed-dependent brake torque c0 (c0 + c1 w^2, resisting)", "N m", low=0.0, high=3200.0),
+    Param("brake_c1", 0.0, "speed-dependent brake torque c1 (c0 + c1 w^2)", "N m s^2/rad^2", low=0.0, high=1.0),
+    Param("brake_mode", 1, "BrakeMode sent (0 off, 1 torque control, 2 speed control, 3 fault)", low=0, high=3),
+    Param("apply_command_torque", False, "add an enabled torque damping command to the reported brake torque "
+          "(off: the simulated brake has no actuator dynamics to make it meaningful)"),
+    Param("drive_heartbeat_stop_s", -1.0, "profile time the drive motor's heartbeat stops (fault test; "
+          "-1 = never)", "s", low=-1.0, high=1e9),
+    Param("publish_measured", True, "publish the perturbed model's DTE on /rig/measured"),
+    Param("measured_model", "amt_two_speed", "model (name or path) of the measured DTE"),
+    Param("measured_drive", "motor", "drive of that model that follows the motor speed"),
+    Param("stiffness_error", 0.05, "mesh stiffness of the 'real' rig = model x (1 + this)", "", low=-0.9, high=10.0),
+    Param("damping_error", 0.1, "mesh damping of the 'real' rig = model x (1 + this)", "", low=-0.9, high=10.0),
+    Param("noise_dte", 1e-7, "standard deviation of the DTE sensor noise", "m", low=0.0, high=1.0),
+    Param("noise_seed", 1, "seed of the sensor noise", low=0, high=2**31 - 1),
+    Param("measured_block_s", 0.02, "duration of one /rig/measured block", "s", low=1e-4, high=1.0),
+    Param("steps_per_mesh_period", 64, "RK4 steps per mesh period at the profile's top speed", low=8, high=4096),
+    Param("measured_decimation", 4, "RK4 steps per published sample", low=1, high=1024),
+    Param("measured_max_lag_s", 1.0, "falling further behind the wall clock skips blocks (counted)", "s",
+          low=0.01, high=60.0),
+]
+
+
+# ----------------------------------------------------------------------------- the node
+
+
+class RigSimulator(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.p = declare_parameters(self, PARAMS)
+        self.db = RigDatabase(p["dbc_path"] or None)
+        self.profile = from_parameters(p["profile"], speed_rpm=p["speed_rpm"], end_rpm=p["end_rpm"],
+                                       ramp_s=p["ramp_s"], hold_s=p["hold_s"], start_hold_s=p["start_hold_s"],
+                                       step_times_s=list(p["step_times_s"]),
+                                       step_speeds_rpm=list(p["step_speeds_rpm"]),
+                                       motor_torque=p["motor_torque"], brake_torque=p["brake_torque"],
+                                       csv_path=p["csv_path"], source=f"node {NODE_NAME}")
+        lo, hi = self.db.signal_range("DriveMotorStatus", "MotorSpeed")
+        top = float(np.max(np.abs(self.profile.speed))) / RPM
+        if top > hi or -top < lo:
+            raise ConfigError(f"node {NODE_NAME}", "profile speed", f"{top:g} rpm",
+                              f"speeds within the DBC's MotorSpeed range [{lo:g}, {hi:g}] rpm")
+        self.motor = FirstOrderMotor(self.profile, p["motor_time_constant"])
+        self.encoder = FrameEncoder(self.db)
+        self.decoder = FrameDecoder(self.db, heartbeat_timeout=0.5)
+        self.commands_received = 0
+        self.latest_command: DampingFrame | None = None
+        self._last_cmd_log = -math.inf
+        self.frames_sent = 0
+        self.measured_blocks = self.measured_skipped = 0
+        self.measured_lag = 0.0
+        self._running = True
+
+        self.diag = Diagnostics(self, "rig simulator")
+        self._open_bus()
+        self.t0 = time.time()
+        self.get_logger().info(f"profile start: {self.t0:.6f} ({self.profile.kind}, "
+                               f"{self.profile.duration:g} s, top {top:g} rpm)")
+        periods = {n: self.db.cycle_time(n) for n in ("DriveMotorStatus", "BrakeStatus", "DriveHeartbeat",
+                                                      "BrakeHeartbeat")}
+        self.tick = min(periods.values())
+        self._every = {n: max(1, int(round(T / self.tick))) for n, T in periods.items()}
+        self._n_tick = 0
+        self.create_timer(self.tick, self.on_tick)
+        self.create_timer(1.0, self.on_health)
+
+        self.measured = None
+        if p["publish_measured"]:
+            from gear_dynamics_msgs.msg import MeshStateBlock
+            self._MeshStateBlock = MeshStateBlock
+            self.measured_pub = self.create_publisher(MeshStateBlock, topics.MEASURED, topics.state_qos())
+            self._measured_thread = threading.Thread(target=self._measured_loop, name="rig-measured", daemon=True)
+            self._measured_thread.start()
+
+    # -- bus -----------------------------------------------------------------------------------------
+    def _open_bus(self):
+        p = self.p
+        if p["interface"] == "pty":
+            from gear_dynamics.io.slcan import SlcanAdapter
+            link = p["pty_link"] or default_pty_link()
+            try:
+                self.adapter = SlcanAdapter(link, on_frame=self._on_adapter_frame)
+            except (OSError, FileExistsError) as err:
+                raise ConfigError(f"node {NODE_NAME}", "parameter pty_link", link, f"a free path ({err})") from None
+            self.bus = None
+            self.channel = self.adapter.channel
+            self.get_logger().info(f"pty ready: {self.channel} (slave {self.adapter.slave_name})")
+        else:
+            import can
+            self.adapter = None
+            kw = {"receive_own_messages": False} if p["interface"] == "virtual" else {}
+            self.bus = can.Bus(interface=p["interface"], channel=p["channel"], **kw)
+            self.channel = p["channel"]
+            self._bus_thread = threading.Thread(target=self._bus_loop, name="rig-bus-rx", daemon=True)
+            self._bus_thread.start()
+
+    def _send(self, frame: RawFrame) -> None:
+        if self.adapter is not None:
+            if self.adapter.send(frame.arbitration_id, frame.data):
+                self.frames_sent += 1
+        else:
+            try:
+                self.bus.send(frame.to_can())
+                self.frames_sent += 1
+            except Exception:
+                pass
+
+    def _on_adapter_frame(self, f) -> None:
+        self.on_frame(RawFrame(f.arbitration_id, f.data, f.timestamp, f.is_extended, f.is_remote))
+
+    def _bus_loop(self):
+        while self._running:
+            try:
+                msg = self.bus.recv(0.1)
+            except Exception:
+                time.sleep(0.1)
+                continue
+            if msg is not None:
+                self.on_frame(RawFrame.from_can(msg))
+
+    def on_frame(self, frame: RawFrame) -> None:
+        out = self.decoder.decode(frame)
+        if isinstance(out, DampingFrame):
+            self.commands_received += 1
+            self.latest_command = out
+            now = time.monotonic()
+            if now - self._last_cmd_log >= 1.0:
+                self._last_cmd_log = now
+                unit = "N" if out.unit == 1 else "N m"
+                self.get_logger().info(f"damping command #{self.commands_received}: {out.value:g} {unit} "
+                                       f"enabled={out.enabled} saturated={out.saturated}")
+
+    # -- status frames -------------------------------------------------------------------------------
+    def on_tick(self) -> None:
+        now = time.time()
+        tp = now - self.t0
+        w = self.motor.speed(tp)
+        sp = self.profile.at(tp)
+        p = self.p
+        n = self._n_tick
+        self._n_tick += 1
+        if n % self._every["DriveMotorStatus"] == 0:
+            lo, hi = self.db.signal_range("DriveMotorStatus", "MotorTorque")
+            mt = min(max(sp.motor_torque + p["rig_inertia"] * self.motor.acceleration(), lo), hi)
+            self._send(self.encoder.encode("DriveMotorStatus", {"MotorSpeed": w / RPM, "MotorTorque": mt}, now))
+        if n % self._every["BrakeStatus"] == 0:
+            bt = brake_torque(sp.brake_torque, w, p["brake_c0"], p["brake_c1"])
+            cmd = self.latest_command
+            if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == 2:
+                bt += cmd.value
+            lo, hi = self.db.signal_range("BrakeStatus", "BrakeTorque")
+            self._send(self.encoder.encode("BrakeStatus", {"BrakeTorque": min(max(bt, lo), hi),
+                                                           "BrakeMode": p["brake_mode"]}, now))
+        stop = p["drive_heartbeat_stop_s"]
+        if n % self._every["DriveHeartbeat"] == 0 and (stop < 0 or tp < stop):
+            self._send(self.encoder.heartbeat("DriveMotor", NMT_OPERATIONAL, now))
+        if n % self._every["BrakeHeartbeat"] == 0:
+            self._send(self.encoder.heartbeat("Brake", NMT_OPERATIONAL, now))
+
+    # -- measured DTE --------------------------------------------------------------------------------
+    def _measured_loop(self) -> None:
+        p = self.p
+        try:
+            stream = MeasuredStream(p["measured_model"], self.profile, p["motor_time_constant"],
+                                    drive=p["measured_drive"], stiffness_error=p["stiffness_error"],
+                                    damping_error=p["damping_error"], noise_dte=p["noise_dte"],
+                                    seed=p["noise_seed"], block_s=p["measured_block_s"],
+                                    steps_per_mesh_period=p["steps_per_mesh_period"],
+                                    decimation=p["measured_decimation"])
+        except Exception as err:
+            self.get_logger().error(f"measured DTE off: {type(err).__name__}: {err}")
+            self.diag.set(WARN, f"measured DTE off: {err}")
+            return
+        self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
+                               f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block")
+        index = {m: 0 for m in stream.meshes}
+        while self._running:
+            k_wall = int((time.time() - self.t0) / stream.block_s)   # blocks whose end has passed
+            if stream.k >= k_wall:
+                time.sleep(min(stream.block_s, max(0.001, self.t0 + (stream.k + 1) * stream.block_s - time.time())))
+                continue
+            lag = (k_wall - stream.k) * stream.block_s
+            if lag > p["measured_max_lag_s"]:
+                self.measured_skipped += k_wall - 1 - stream.k
+                stream.skip_to(k_wall - 1)
+                for m in index:
+                    index[m] = stream.k * stream.samples_per_block
+            self.measured_lag = lag
+            try:
+                k, ta, out = stream.next_block()
+            except Exception as err:      # a diverging model must not take the CAN side down
+                self.get_logger().error(f"measured DTE stopped: {type(err).__name__}: {err}")
+                self.diag.set(WARN, f"measured DTE stopped: {err}")
+                return
+            for mesh, arrays in out.items():
+                msg = self._MeshStateBlock()
+                msg.header.stamp = ros_time(self.t0 + ta)
+                msg.sample_period = stream.sample_period
+                msg.first_sample_index = k * stream.samples_per_block
+                msg.source = self._MeshStateBlock.SOURCE_SIMULATOR
+                msg.model_name, msg.mesh_name = stream.model_name, mesh
+                dte, rate, force, wp, wg, phase, contact = arrays
+                msg.dte, msg.dte_rate, msg.mesh_force = dte.tolist(), rate.tolist(), force.tolist()
+                msg.pinion_speed, msg.gear_speed, msg.mesh_phase = wp.tolist(), wg.tolist(), phase.tolist()
+                msg.contact_state = contact.astype(np.int8).tolist()
+                self.measured_pub.publish(msg)
+            self.measured_blocks += 1
+
+    def on_health(self) -> None:
+        values = dict(channel=self.channel, frames_sent=self.frames_sent,
+                      commands_received=self.commands_received,
+                      latest_command=(f"{self.latest_command.value:g}" if self.latest_command else ""),
+                      measured_blocks=self.measured_blocks, measured_skipped=self.measured_skipped,
+                      measured_lag_s=self.measured_lag)
+        values.update({f"rejected_{r.value}": n for r, n in self.decoder.rejected.items()})
+        if self.adapter is not None:
+            values.update(host_open=self.adapter.is_open, frames_dropped=self.adapter.dropped)
+        level, msg = OK, "sending"
+        if self.adapter is not None and not self.adapter.is_open:
+            level, msg = WARN, "no host has opened the adapter"
+        elif self.measured_skipped:
+            level, msg = WARN, f"measured DTE behind the wall clock ({self.measured_skipped} blocks skipped)"
+        self.diag.set(level, msg, **values)
+
+    def close(self) -> None:
+        self._running = False
+        if self.adapter is not None:
+            self.adapter.close()
+        elif self.bus is not None:
+            self.bus.shutdown()
+
+
+def main(args=None) -> int:
+    from gear_dynamics.nodes.runner import run_node
+    return run_node(RigSimulator, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
