@@ -52,6 +52,10 @@ class ModelError(GearDynamicsError, ValueError):
     """A request that does not fit the model (outside any file): a drive mode, a solver option, a run too long."""
 
 
+class ModelAtRestError(ModelError):
+    """A step or sample period was to follow the mesh period, but nothing turns (no speed, no drive)."""
+
+
 class UnknownNameError(GearDynamicsError, KeyError):
     """A name (drive, mesh, line, DOF) the model does not have; the message lists the ones it has."""
 

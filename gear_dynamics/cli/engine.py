@@ -3,6 +3,9 @@
     gear-dynamics validate config/models/amt_two_speed.yaml
     gear-dynamics simulate gear_pair --duration 200 --discard 100
     gear-dynamics simulate amt_two_speed --duration 0.05 --speed-drive motor=1256.6 --output run.npz
+
+Every flag is checked before anything is integrated or allocated, and every output path
+before the run (``io.output_paths``): a mistake is one line naming the flag and exits 2.
 """
 from __future__ import annotations
 
@@ -13,40 +16,84 @@ import time
 
 import numpy as np
 
-from gear_dynamics.errors import ConfigError
+from gear_dynamics.errors import ConfigError, ModelAtRestError, ModelError
+
+SOURCE = "command line"
+DEFAULT_MAX_STEPS = 100_000_000          # a run needing more integration steps is refused up front
+MAX_RECORD_BYTES = 2**30                 # samples of the recorded part (kept whole for statistics and output)
+CHUNK_BYTES = 32 * 2**20                 # samples of one chunk of the transient (dropped as they come)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+_EXIT_CODES = "exit codes: 0 ok, 2 bad input (one line: file or flag, key, value, expected), 3 integration diverged"
+_MODEL_HELP = ("a model YAML path, or a reference model name: gear_pair, amt_two_speed, hypoid_axle, ev_two_stage "
+               "(config/models/)")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilog's line breaks (exit codes, example)."""
 
 
 def register(sub) -> None:
-
-    v = sub.add_parser("validate", help="check a model file and print what it compiles to")
-    v.add_argument("model", help="a model YAML path or a reference model name (gear_pair, amt_two_speed, ...)")
+    v = sub.add_parser(
+        "validate", help="check a model file and print what it compiles to", formatter_class=_Formatter,
+        description="Parse and validate a model, compile it, and check its default solver choice "
+                    "(step, sample period, delay history) without integrating.",
+        epilog=f"{_EXIT_CODES}\n\nexample:\n  gear-dynamics validate config/models/amt_two_speed.yaml")
+    v.add_argument("model", help=_MODEL_HELP)
     v.set_defaults(run=_validate)
 
-    s = sub.add_parser("simulate", help="integrate a model and print per-mesh statistics")
-    s.add_argument("model", help="a model YAML path or a reference model name")
-    s.add_argument("--duration", type=float, required=True, help="time to record (model time units)")
-    s.add_argument("--discard", type=float, default=0.0, help="transient to integrate first and drop")
+    s = sub.add_parser(
+        "simulate", help="integrate a model and print per-mesh statistics", formatter_class=_Formatter,
+        description="Integrate a model from its initial conditions: a transient (--discard) that is "
+                    "dropped, then --duration recorded; prints per-mesh DTE/force statistics and the energy "
+                    "balance (hypoid paper eq. 13), with a WARNING line when it is off by more than 1e-3. "
+                    "Times are in model time units: s for SI models, dimensionless time otherwise.",
+        epilog=f"{_EXIT_CODES}\n\nexample:\n  gear-dynamics simulate gear_pair --duration 62.83 --discard 314.16 "
+               "--output run.npz --plot run.png")
+    s.add_argument("model", help=_MODEL_HELP)
+    s.add_argument("--duration", type=float, required=True, metavar="T",
+                   help="time to record, > 0 (model time units: s for SI models); required")
+    s.add_argument("--discard", type=float, default=0.0, metavar="T",
+                   help="transient to integrate first and drop, >= 0 (model time units; default: 0)")
     s.add_argument("--solver", choices=("rk4", "dopri5"), default=None,
-                   help="default: the model's solver section, else rk4")
-    s.add_argument("--dt", type=float, default=None, help="RK4 step (default from steps per mesh period)")
-    s.add_argument("--steps-per-mesh-period", type=int, default=None)
-    s.add_argument("--rtol", type=float, default=1e-8)
-    s.add_argument("--atol", type=float, default=1e-10)
-    s.add_argument("--sample-period", type=float, default=None)
+                   help="integrator (default: the model's solver.method, else rk4)")
+    s.add_argument("--dt", type=float, default=None, metavar="STEP",
+                   help="RK4 step, > 0 (model time units; default: from --steps-per-mesh-period, else the "
+                        "model's solver.dt)")
+    s.add_argument("--steps-per-mesh-period", type=int, default=None, metavar="N",
+                   help="RK4 steps per period of the fastest mesh at the initial speed, >= 4 "
+                        "(default: the model's solver.steps_per_mesh_period, else 64)")
+    s.add_argument("--rtol", type=float, default=None,
+                   help="dopri5 relative tolerance, >= 1e-14 (default: the model's solver.rtol, else 1e-8)")
+    s.add_argument("--atol", type=float, default=None,
+                   help="dopri5 absolute tolerance, > 0 (state units; default: the model's solver.atol, else 1e-10)")
+    s.add_argument("--sample-period", type=float, default=None, metavar="T",
+                   help="time between recorded samples, > 0, a whole multiple of the RK4 step (model time units; "
+                        "default: the model's solver.sample_period, else every RK4 step; dopri5: 64 per mesh period)")
     s.add_argument("--drive", action="append", default=[], metavar="NAME=VALUE",
-                   help="drive input (torque N m or speed rad/s); repeatable")
+                   help="drive input held over the run (N m for a torque drive, rad/s for a speed drive); "
+                        "repeatable (default: the model's drives[].value)")
     s.add_argument("--speed-drive", action="append", default=[], metavar="NAME=RAD_S",
-                   help="switch a torque drive to a prescribed speed (kinematic drive), rad/s; repeatable")
-    s.add_argument("--output", default=None, help="write samples to an .npz file")
+                   help="switch a torque drive to a prescribed speed (kinematic drive), rad/s; repeatable "
+                        "(default: none)")
+    s.add_argument("--max-steps", type=int, default=DEFAULT_MAX_STEPS, metavar="N",
+                   help="refuse, before integrating, a run that needs more RK4 steps (dopri5: samples) than N "
+                        f"(default: {DEFAULT_MAX_STEPS:.0e})")
+    s.add_argument("--output", default=None, metavar="FILE",
+                   help="write the recorded samples to this .npz file (time, states, lines, feedback, names); "
+                        "written atomically (default: none)")
     s.add_argument("--plot", default=None, metavar="FILE",
-                   help="write a figure per mesh (DTE history, phase portrait, order spectrum); "
-                        "FILE.png -> FILE_<mesh>.png for models with several meshes")
-    s.add_argument("--quiet", action="store_true", help="no progress on stderr")
+                   help="write a figure per mesh (DTE history, phase portrait, order spectrum), .png/.pdf/.svg; "
+                        "FILE.png -> FILE_<mesh>.png for models with several meshes (default: none)")
+    s.add_argument("--quiet", action="store_true", help="no progress or compile notice on stderr (default: off)")
     s.set_defaults(run=_simulate)
 
 
+# ----------------------------------------------------------------------------- validate
+
 def _validate(args) -> int:
     from gear_dynamics.io.models import load_model
+    from gear_dynamics.model.solvers import solver_for
     model = load_model(args.model)
     spec = model.spec
     print(f"model {spec.name} ({spec.units}) from {spec.source}")
@@ -57,77 +104,110 @@ def _validate(args) -> int:
         ripple = float(np.hypot(k.cos, k.sin).max()) if k.n_harmonics else 0.0
         print(f"  mesh {m.name}: {m.type}, lines {[ln.name for ln in m.lines]}, k0 {k.mean:.4g}, "
               f"1st..{k.n_harmonics} harmonics max {ripple:.4g}, half backlash {m.lines[0].backlash_half:.4g}")
+    try:
+        solver, sample = solver_for(model)     # the delay history and step checks of a default run
+    except ModelAtRestError:
+        print("  solver: the model starts at rest; simulate needs --dt (or a drive speed) to choose a step")
+        return 0
+    step = f"dt {solver.dt:.6g}" if solver.name == "rk4" else f"rtol {solver.rtol:g}, atol {solver.atol:g}"
+    print(f"  solver: {solver.name}, {step}, sample period {sample:.6g}")
     return 0
 
 
-def _parse_drive(items) -> dict:
+# ----------------------------------------------------------------------------- simulate
+
+def _time_flag(flag: str, value, *, allow_zero: bool) -> float:
+    ok = value is not None and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise ConfigError(SOURCE, flag, value, f"a finite time {'>= 0' if allow_zero else '> 0'} (model time units)")
+    return float(value)
+
+
+def _parse_assignments(flag: str, items) -> dict:
     out = {}
     for item in items:
         name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ConfigError(SOURCE, flag, item, "NAME=VALUE")
         try:
-            out[name] = float(value)
+            number = float(value)
         except ValueError:
-            raise ConfigError("--drive", name or item, value, "NAME=VALUE with a number") from None
-        if not sep:
-            raise ConfigError("--drive", item, item, "NAME=VALUE")
+            raise ConfigError(SOURCE, f"{flag} {name}", value, "a number") from None
+        if not math.isfinite(number):
+            raise ConfigError(SOURCE, f"{flag} {name}", value, "a finite number")
+        out[name] = number
     return out
+
+
+def _output_targets(args, spec):
+    """The paths --output and --plot will write, checked writable before the run."""
+    from pathlib import Path
+
+    from gear_dynamics.io.output_paths import check_writable
+    output = check_writable(args.output, "--output") if args.output else None
+    plots = {}
+    if args.plot:
+        target = Path(args.plot)
+        if target.suffix.lower() not in PLOT_SUFFIXES:
+            raise ConfigError(SOURCE, "--plot", args.plot, "a figure file ending in " + ", ".join(PLOT_SUFFIXES))
+        for m in spec.meshes:
+            path = target if len(spec.meshes) == 1 else target.with_name(f"{target.stem}_{m.name}{target.suffix}")
+            plots[m.name] = check_writable(path, "--plot")
+    return output, plots
 
 
 def _simulate(args) -> int:
     from gear_dynamics.io.models import load_model_spec
-    from gear_dynamics.model import RK4, DormandPrince, Simulator, compile_model
-    from gear_dynamics.model.energy import energy_balance, kinetic_energy
-    from gear_dynamics.model.timing import step_for_mesh
+    from gear_dynamics.model import Simulator, compile_model
+    from gear_dynamics.model.energy import BALANCE_TOLERANCE, balance_advice, energy_balance, kinetic_energy
+    from gear_dynamics.model.solvers import solver_for
 
+    duration = _time_flag("--duration", args.duration, allow_zero=False)
+    discard = _time_flag("--discard", args.discard, allow_zero=True)
+    if args.max_steps < 1:
+        raise ConfigError(SOURCE, "--max-steps", args.max_steps, "an integer >= 1")
+    speed_drives = _parse_assignments("--speed-drive", args.speed_drive)
+    drive = _parse_assignments("--drive", args.drive)
     spec = load_model_spec(args.model)
-    for name, value in _parse_drive(args.speed_drive).items():
-        try:
-            spec = spec.with_drive(name, "speed", value)
-        except KeyError:
-            raise ConfigError("--speed-drive", name, value,
-                              "a drive of the model: " + (", ".join(d.name for d in spec.drives) or "(none)")) from None
-    model = compile_model(spec)
-    opts = dict(spec.solver)
-    method = args.solver or opts.get("method", "rk4")
-    drive = _parse_drive(args.drive)
+    for name, value in speed_drives.items():
+        if name not in [d.name for d in spec.drives]:
+            raise ConfigError(SOURCE, "--speed-drive", name,
+                              "a drive of the model: " + (", ".join(d.name for d in spec.drives) or "(none)"))
+        spec = spec.with_drive(name, "speed", value)
     names = [d.name for d in spec.drives]
     for k in drive:
         if k not in names:
-            raise ConfigError("--drive", k, drive[k], "a drive of the model: " + (", ".join(names) or "(none)"))
+            raise ConfigError(SOURCE, "--drive", k, "a drive of the model: " + (", ".join(names) or "(none)"))
+    output, plots = _output_targets(args, spec)
+    model = compile_model(spec)
     drive_values = np.array([drive.get(d.name, d.value) for d in spec.drives])
-    y0 = model.initial_state()
-    if method == "rk4":
-        # precedence: --dt, --steps-per-mesh-period, the model's dt, its steps per mesh period
-        if args.dt:
-            dt = args.dt
-        elif args.steps_per_mesh_period:
-            dt = step_for_mesh(model, args.steps_per_mesh_period, y0, drive_values)
-        elif "dt" in opts:
-            dt = opts["dt"]
-        else:
-            dt = step_for_mesh(model, int(opts.get("steps_per_mesh_period", 64)), y0, drive_values)
-        solver = RK4(dt=float(dt))
-        sample = args.sample_period or opts.get("sample_period") or dt
-    else:
-        solver = DormandPrince(rtol=args.rtol, atol=args.atol)
-        sample = (args.sample_period or opts.get("sample_period") or args.dt or opts.get("dt")
-                  or step_for_mesh(model, 64, y0, drive_values))
+    overrides = {"method": args.solver, "dt": args.dt, "steps_per_mesh_period": args.steps_per_mesh_period,
+                 "rtol": args.rtol, "atol": args.atol, "sample_period": args.sample_period}
+    flags = {k: "--" + k.replace("_", "-") for k in overrides}
+    flags["method"] = "--solver"
+    try:
+        solver, sample = solver_for(model, overrides, names=flags, source=SOURCE, drive_values=drive_values)
+    except ModelAtRestError as exc:
+        raise ModelError(f"{exc}; or give --dt / --sample-period") from None
+    method = solver.name if solver.name == "rk4" else f"{solver.name} (rtol {solver.rtol:g}, atol {solver.atol:g})"
     sim = Simulator(model, solver, sample_period=sample)
-    state = sim.initial_state()
-    kin0 = float(kinetic_energy(model, state.y))
 
     def snap(x):
         return max(1, round(x / sample)) * sample
 
-    sim.check_sample_memory(snap(args.duration))   # the recorded part is kept whole; the transient is not
-    _notice_first_compile(method, args.quiet)
+    record = snap(duration)
+    transient = snap(discard) if discard > 0 else 0.0
+    _check_run_size(sim, record, transient, args.max_steps, shown=(duration, discard))
+    state = sim.initial_state()
+    kin0 = float(kinetic_energy(model, state.y))
+    _notice_first_compile(solver.name, args.quiet)
     sim.advance(state.copy(), sample, drive)   # load the compiled kernels outside the timing
     wall = time.perf_counter()
-    if args.discard > 0:
-        _advance_with_progress(sim, state, snap(args.discard), drive, "transient", args.quiet, keep=False)
-    block = _advance_with_progress(sim, state, snap(args.duration), drive, "record", args.quiet)
+    if transient > 0:
+        _advance_with_progress(sim, state, transient, drive, "transient", args.quiet, keep=False)
+    block = _advance_with_progress(sim, state, record, drive, "record", args.quiet)
     wall = time.perf_counter() - wall
-    sim_time = snap(args.discard) * (args.discard > 0) + snap(args.duration)
+    sim_time = transient + record
 
     print(f"model {spec.name}: {method}, {len(block)} samples every {sample:.6g}, "
           f"{block.steps} steps in the recorded part, wall {wall:.3f} s "
@@ -143,20 +223,47 @@ def _simulate(args) -> int:
     eb = energy_balance(model, block.states, block.time, kin0)
     print(f"  energy balance (hypoid paper eq. 13): max |E_total / (E_input - E_damped) - 1| = "
           f"{eb.max_deviation:.3e}")
-    if args.output:
-        np.savez_compressed(args.output, time=block.time, states=block.states, lines=block.lines,
-                            feedback=block.feedback, state_names=np.array(model.state_names),
-                            line_names=np.array([f"{li.mesh}.{li.name}" for li in model.lines]))
-        print(f"  samples written to {args.output}")
-    if args.plot:
-        from pathlib import Path
-
-        from gear_dynamics.analysis.plots import plot_mesh_response
-        target = Path(args.plot)
-        for m in spec.meshes:
-            path = target if len(spec.meshes) == 1 else target.with_name(f"{target.stem}_{m.name}{target.suffix}")
-            print(f"  figure written to {plot_mesh_response(block, m.name, path)}")
+    if not eb.max_deviation <= BALANCE_TOLERANCE:
+        print(f"WARNING: the energy balance is off by {eb.max_deviation:.3g} (more than {BALANCE_TOLERANCE:g}): "
+              f"these results do not conserve energy; {balance_advice(model, solver.name)}")
+    _write_outputs(block, model, output, plots)
     return 0
+
+
+def _write_outputs(block, model, output, plots) -> None:
+    from gear_dynamics.io.output_paths import atomic_write
+    if output is not None:
+        with atomic_write(output, "--output") as tmp, open(tmp, "wb") as fh:
+            # a file object: numpy would append ".npz" to a path without that suffix
+            np.savez_compressed(fh, time=block.time, states=block.states, lines=block.lines,
+                                feedback=block.feedback, state_names=np.array(model.state_names),
+                                line_names=np.array([f"{li.mesh}.{li.name}" for li in model.lines]))
+        print(f"  samples written to {output}")
+    if plots:
+        from gear_dynamics.analysis.plots import plot_mesh_response
+        for mesh, path in plots.items():
+            with atomic_write(path, "--plot") as tmp:
+                plot_mesh_response(block, mesh, tmp)
+            print(f"  figure written to {path}")
+
+
+def _check_run_size(sim, record: float, transient: float, max_steps: int, shown=None) -> None:
+    """Refuse, before integrating, a run beyond the step budget or whose recorded samples exceed memory
+    (``shown``: the --duration and --discard values as the user gave them, for the message)."""
+    shown_duration, shown_discard = shown or (record, transient)
+    from gear_dynamics.model.solvers import RK4
+    nbytes = sim.sample_bytes(record)
+    if nbytes > MAX_RECORD_BYTES:
+        raise ConfigError(SOURCE, "--duration", shown_duration,
+                          f"a recorded part whose samples fit {MAX_RECORD_BYTES / 2**30:g} GiB (this one: "
+                          f"{nbytes / 2**30:.3g} GiB): record less or use a longer --sample-period")
+    per = sim.solver.dt if isinstance(sim.solver, RK4) else sim.sample_period
+    what = "RK4 steps" if isinstance(sim.solver, RK4) else "samples"
+    n = (transient + record) / per
+    if n > max_steps:
+        flag, value = ("--discard", shown_discard) if transient > record else ("--duration", shown_duration)
+        raise ConfigError(SOURCE, flag, value, f"a run of at most --max-steps {max_steps:.3g} {what} "
+                          f"(this one needs {n:.3g} at {per:.3g} per {what[:-1]}): shorten it or raise --max-steps")
 
 
 def _notice_first_compile(method: str, quiet: bool) -> None:
@@ -170,25 +277,35 @@ def _notice_first_compile(method: str, quiet: bool) -> None:
 
 def _advance_with_progress(sim, state, duration, drive, label, quiet, keep=True):
     """Advance in chunks so long runs report progress; returns one concatenated block
-    (``keep=False``: a transient, its chunks are dropped as they come and None is returned)."""
-    n_chunks = 20 if duration / sim.sample_period >= 20_000 else 1
-    per = duration / n_chunks
-    per = max(1, round(per / sim.sample_period)) * sim.sample_period
-    blocks, done = [], 0.0
+    (``keep=False``: a transient, its chunks are dropped as they come and None is returned).
+
+    A chunk holds at most CHUNK_BYTES of samples (a transient of any length runs in bounded
+    memory) and at most 1/20 of the run (progress every 5 %).
+    """
+    per_sample = max(1, sim.sample_bytes(sim.sample_period))
+    n_total = max(1, round(duration / sim.sample_period))
+    n_chunk = min(n_total, max(1, CHUNK_BYTES // per_sample))
+    if n_total >= 20_000:
+        n_chunk = min(n_chunk, math.ceil(n_total / 20))
+    blocks, done = [], 0
     tty = sys.stderr.isatty()
-    while done < duration - 0.5 * sim.sample_period:
-        step = min(per, duration - done)
-        step = max(1, round(step / sim.sample_period)) * sim.sample_period
-        block = sim.advance(state, step, drive)
+    chunks = math.ceil(n_total / n_chunk)
+    last_shown = -1
+    for _ in range(chunks):
+        n = min(n_chunk, n_total - done)
+        block = sim.advance(state, n * sim.sample_period, drive)
         if keep:
             blocks.append(block)
-        done += step
-        if not quiet and n_chunks > 1:
+        del block
+        done += n
+        percent = 100 * done / n_total
+        if not quiet and chunks > 1:
             if tty:
-                print(f"\r{label}: {100 * done / duration:5.1f} %", end="", file=sys.stderr, flush=True)
-            elif round(done / per) % 5 == 0:
-                print(f"{label}: {100 * done / duration:5.1f} %", file=sys.stderr, flush=True)
-    if not quiet and n_chunks > 1 and tty:
+                print(f"\r{label}: {percent:5.1f} %", end="", file=sys.stderr, flush=True)
+            elif int(percent // 25) != last_shown:
+                last_shown = int(percent // 25)
+                print(f"{label}: {percent:5.1f} %", file=sys.stderr, flush=True)
+    if not quiet and chunks > 1 and tty:
         print(file=sys.stderr)
     if not keep:
         return None

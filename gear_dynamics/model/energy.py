@@ -54,3 +54,25 @@ def energy_balance(model, states: np.ndarray, time: np.ndarray, initial_kinetic:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.abs(denom) > 0, total / denom, 1.0)
     return EnergyBalance(time, kin, total, inp, diss, ratio)
+
+
+BALANCE_TOLERANCE = 1e-3   # max |ratio - 1| above which a result is reported as not energy-consistent
+
+
+def balance_advice(model, method: str) -> str:
+    """What to change when a run's energy balance is off by more than BALANCE_TOLERANCE.
+
+    A conventional-form DTE on a line whose coefficients vary with the phase (hypoid
+    contact radii) does not conserve energy by construction (module docstring), so no
+    step size fixes it; otherwise the integration is too coarse for the dynamics.
+    """
+    from gear_dynamics.model.spec import DteForm
+    varying = any(any(t.coefficient.n_harmonics and (np.any(t.coefficient.cos) or np.any(t.coefficient.sin))
+                      for t in line.terms) and line.dte_form == DteForm.CONVENTIONAL
+                  for m in model.spec.meshes for line in m.lines)
+    if varying:
+        return ("a conventional-form DTE with phase-dependent contact radii does not conserve energy: "
+                "use dte_form: integral in the model's mesh")
+    if method == "dopri5":
+        return "the adaptive step is too loose for the dynamics: tighten --rtol/--atol (e.g. 1e-8 / 1e-10)"
+    return "the RK4 step is too coarse for the dynamics: raise --steps-per-mesh-period (or lower --dt)"

@@ -1,8 +1,33 @@
-"""Solver objects: options validated up front, a narrow interface (like scipy.integrate)."""
+"""Solver objects, and the one place a run's solver is chosen.
+
+``RK4(dt)`` and ``DormandPrince(rtol, atol, ...)`` are option objects validated up
+front with a narrow interface (like scipy.integrate). ``solver_for(model, overrides)``
+merges a model's ``solver`` section with overrides (CLI flags, node parameters) and
+returns ``(solver, sample_period)``; ``METHODS`` maps the method names to the classes.
+
+Precedence (first that is given wins):
+
+- method: override, the model's ``solver.method``, ``rk4``;
+- RK4 step: override ``dt``, override ``steps_per_mesh_period``, the model's ``dt``,
+  the model's ``steps_per_mesh_period``, 64 steps per period of the fastest mesh
+  (at the initial speed or the speed drives' values);
+- Dormand-Prince tolerances: override, the model's ``rtol``/``atol``, 1e-8 / 1e-10;
+- sample period: override, the model's ``sample_period``; then for RK4 the step, for
+  Dormand-Prince an explicit ``dt`` (override, then the model's) or 64 samples per mesh period.
+
+Every value is checked before anything is allocated: steps and periods > 0 and finite,
+at least MIN_STEPS_PER_MESH_PERIOD steps per mesh period, an RK4 sample period that is
+a whole multiple of the step, feedback delays no shorter than the RK4 step, and a
+delay history that fits MAX_HISTORY_BYTES. A bad value is a ConfigError naming the
+override (as ``names`` spells it, e.g. ``--dt``) or the model file's key.
+"""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+
+from gear_dynamics.errors import ConfigError, ModelError
 
 
 @dataclass(frozen=True)
@@ -14,8 +39,9 @@ class RK4:
     dt: float
 
     def __post_init__(self):
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"RK4.dt = {self.dt!r}: expected a step > 0")
+        if isinstance(self.dt, bool) or not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt)
+                                             and self.dt > 0):
+            raise ModelError(f"RK4.dt = {self.dt!r}: expected a step > 0")
 
     name = "rk4"
 
@@ -42,13 +68,145 @@ class DormandPrince:
         for field in ("rtol", "atol"):
             v = getattr(self, field)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"DormandPrince.{field} = {v!r}: expected a tolerance > 0")
-        if self.rtol < 1e-14:
-            raise ValueError(f"DormandPrince.rtol = {self.rtol!r}: expected >= 1e-14 (machine precision)")
+                raise ModelError(f"DormandPrince.{field} = {v!r}: expected a tolerance > 0")
+        if self.rtol < MIN_RTOL:
+            raise ModelError(f"DormandPrince.rtol = {self.rtol!r}: expected >= {MIN_RTOL:g} (machine precision)")
         if not (self.max_step > 0):
-            raise ValueError(f"DormandPrince.max_step = {self.max_step!r}: expected > 0")
+            raise ModelError(f"DormandPrince.max_step = {self.max_step!r}: expected > 0")
         if self.first_step is not None and not (self.first_step > 0):
-            raise ValueError(f"DormandPrince.first_step = {self.first_step!r}: expected > 0")
+            raise ModelError(f"DormandPrince.first_step = {self.first_step!r}: expected > 0")
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
-            raise ValueError(f"DormandPrince.max_steps = {self.max_steps!r}: expected an integer > 0")
+            raise ModelError(f"DormandPrince.max_steps = {self.max_steps!r}: expected an integer > 0")
 
+
+METHODS = {"rk4": RK4, "dopri5": DormandPrince}
+
+MIN_RTOL = 1e-14
+DEFAULT_RTOL, DEFAULT_ATOL = 1e-8, 1e-10
+DEFAULT_STEPS_PER_MESH_PERIOD = 64
+MIN_STEPS_PER_MESH_PERIOD = 4             # as the model file's solver.steps_per_mesh_period
+MAX_HISTORY_BYTES = 256 * 2**20           # delay history of one Simulator (2 signals x feedback x samples)
+OPTIONS = ("method", "dt", "steps_per_mesh_period", "rtol", "atol", "sample_period")
+
+
+def history_spacing(model, solver) -> float:
+    """The delay history's grid step: the RK4 step, or 1/32 of the shortest delay (adaptive)."""
+    delays = _delays(model)
+    if isinstance(solver, RK4):
+        return solver.dt
+    return min(d for _, _, d in delays) / 32 if delays else 1.0
+
+
+def history_bytes(model, solver) -> int:
+    """Memory of the delay history a Simulator of ``model`` with ``solver`` allocates (as Simulator sizes it)."""
+    delays = _delays(model)
+    if not delays:
+        return 0
+    capacity = math.ceil(max(d for _, _, d in delays) / history_spacing(model, solver)) + 8
+    return 8 * 2 * len(model.spec.feedback) * capacity
+
+
+def _delays(model):
+    """(feedback index, key, delay > 0) of every feedback term."""
+    out = []
+    for i, fb in enumerate(model.spec.feedback):
+        for key in ("displacement_delay", "velocity_delay"):
+            d = getattr(fb, key)
+            if d > 0:
+                out.append((i, key, d))
+    return out
+
+
+def solver_for(model, overrides: Mapping | None = None, *, names: Mapping | None = None,
+               source: str = "command line", y=None, drive_values=None):
+    """``(solver, sample_period)`` for ``model`` from its ``solver`` section and ``overrides``.
+
+    ``overrides`` maps OPTIONS to values, None meaning "not given". ``names`` maps an option
+    to the name the user typed (``{"dt": "--dt"}``) for the error messages, ``source`` says
+    where overrides come from. ``y``/``drive_values`` give the speed the mesh period is taken
+    at (default: the model's initial state and drive values). See the module docstring for
+    the precedence.
+    """
+    from gear_dynamics.model.timing import step_for_mesh
+
+    spec = model.spec
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    unknown = set(given) - set(OPTIONS)
+    if unknown:
+        raise ModelError(f"unknown solver options {sorted(unknown)}: expected some of {', '.join(OPTIONS)}")
+    names = dict(names or {})
+    opts = dict(spec.solver)
+
+    def err(key, value, expected, from_model=False):
+        if from_model:
+            return ConfigError(spec.source, f"solver.{key}", value, expected)
+        return ConfigError(source, names.get(key, key), value, expected)
+
+    def positive(key, value, what):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or value <= 0:
+            raise err(key, value, f"a finite {what} > 0")
+        return float(value)
+
+    for key in ("dt", "rtol", "atol", "sample_period"):
+        if key in given:
+            given[key] = positive(key, given[key], "tolerance" if key in ("rtol", "atol") else "time")
+    if "steps_per_mesh_period" in given:
+        n = given["steps_per_mesh_period"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < MIN_STEPS_PER_MESH_PERIOD:
+            raise err("steps_per_mesh_period", n, f"an integer >= {MIN_STEPS_PER_MESH_PERIOD} "
+                      "(RK4 needs at least that many steps to follow one mesh period)")
+    method = given.get("method", opts.get("method", "rk4"))
+    if method not in METHODS:
+        raise err("method", method, "one of " + ", ".join(METHODS))
+
+    def mesh_step(n_steps):
+        return step_for_mesh(model, int(n_steps), y, drive_values)
+
+    if method == "rk4":
+        if "dt" in given:
+            dt = given["dt"]
+        elif "steps_per_mesh_period" in given:
+            dt = mesh_step(given["steps_per_mesh_period"])
+        elif "dt" in opts:
+            dt = opts["dt"]
+        else:
+            dt = mesh_step(opts.get("steps_per_mesh_period", DEFAULT_STEPS_PER_MESH_PERIOD))
+        solver = RK4(dt=float(dt))
+        sample = given.get("sample_period", opts.get("sample_period", dt))
+        ratio = sample / dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            key = "sample_period"
+            raise err(key, sample, f"a whole multiple of the RK4 step {dt:.9g}", from_model=key not in given)
+    else:
+        rtol = given.get("rtol", opts.get("rtol", DEFAULT_RTOL))
+        atol = given.get("atol", opts.get("atol", DEFAULT_ATOL))
+        if rtol < MIN_RTOL:
+            raise err("rtol", rtol, f"a tolerance >= {MIN_RTOL:g} (machine precision)", from_model="rtol" not in given)
+        solver = DormandPrince(rtol=float(rtol), atol=float(atol))
+        sample = (given.get("sample_period") or opts.get("sample_period") or given.get("dt") or opts.get("dt")
+                  or mesh_step(DEFAULT_STEPS_PER_MESH_PERIOD))
+    check_feedback_fits(model, solver)
+    return solver, float(sample)
+
+
+def check_feedback_fits(model, solver) -> None:
+    """Refuse, before a Simulator allocates it, a delay the solver cannot resolve or store:
+    a delay shorter than the RK4 step, or a delay history beyond MAX_HISTORY_BYTES."""
+    delays = _delays(model)
+    if not delays:
+        return
+    source = model.spec.source
+    if isinstance(solver, RK4):
+        for i, key, d in delays:
+            if d < solver.dt:
+                raise ConfigError(source, f"feedback[{i}].{key}", d,
+                                  f"a delay >= the RK4 step {solver.dt:.6g} (or a smaller step)")
+    nbytes = history_bytes(model, solver)
+    if nbytes > MAX_HISTORY_BYTES:
+        spacing = history_spacing(model, solver)
+        i, key, d = max(delays, key=lambda item: item[2])
+        longest = (MAX_HISTORY_BYTES / (16 * len(model.spec.feedback)) - 8) * spacing
+        raise ConfigError(source, f"feedback[{i}].{key}", d,
+                          f"a delay of at most {longest:.6g} time units: its history on a grid of {spacing:.6g} "
+                          f"would take {nbytes / 2**30:.3g} GiB (limit {MAX_HISTORY_BYTES // 2**20} MiB)")

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from gear_dynamics.errors import ModelAtRestError
 from gear_dynamics.model.compiled import CompiledModel
 
 
@@ -38,6 +39,6 @@ def step_for_mesh(model: CompiledModel, steps_per_mesh_period: int, y=None, driv
     y = model.initial_state() if y is None else y
     w = mesh_frequency(model, y, drive_values, mesh)
     if not (w > 0):
-        raise ValueError("cannot derive a step from the mesh period: the model is at rest "
+        raise ModelAtRestError("cannot derive a step from the mesh period: the model is at rest "
                          "(give an explicit dt, or an initial/drive speed)")
     return 2.0 * math.pi / w / steps_per_mesh_period

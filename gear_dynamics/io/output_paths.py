@@ -1,0 +1,82 @@
+"""Output files for every writer (results, figures, bags, reports): checked first, written atomically.
+
+    target = check_writable(args.output, "--output")        # before the run: one-line OutputError
+    ...                                                      # the run
+    with atomic_write(target, "--output") as tmp:            # a temporary file beside the target
+        np.savez_compressed(tmp, ...)                        # write to the path tmp (or open it)
+    print(f"written to {target}")                            # the path that now exists
+
+A run that took minutes must not end in a traceback because the directory is missing,
+and a reader must never see half a file: the data go to a temporary file in the target's
+directory (same file system) and are moved over the target with ``os.replace`` (atomic
+on POSIX), so the target holds either its old content or the complete new one.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from gear_dynamics.errors import OutputError
+
+
+def check_writable(path: str | os.PathLike, flag: str) -> Path:
+    """``path`` as the Path that will be written, or OutputError naming ``flag`` if it cannot be.
+
+    Checks, without creating the target: the parent directory exists, is a directory and
+    is writable (a temporary file is created and removed there), and the target itself is
+    not a directory.
+    """
+    target = Path(path)
+    if str(path) == "" or target.name in ("", ".", ".."):
+        raise OutputError(flag, path, "expected a file name")
+    parent = target.parent
+    if not parent.exists():
+        raise OutputError(flag, target, f"directory {parent} does not exist")
+    if not parent.is_dir():
+        raise OutputError(flag, target, f"{parent} is not a directory")
+    if target.is_dir():
+        raise OutputError(flag, target, "it is a directory")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=parent)
+    except OSError as exc:
+        raise OutputError(flag, target, exc.strerror or str(exc)) from None
+    os.close(fd)
+    os.unlink(probe)
+    return target
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, flag: str = "output") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
+
+    The temporary file keeps the target's suffix (writers that choose a format by suffix,
+    such as matplotlib, see the same one). On an exception inside the block the temporary
+    file is removed and the target is left as it was; an OSError while writing or moving
+    becomes an OutputError naming ``flag`` and the target.
+    """
+    target = Path(path)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}",
+                                        dir=target.parent)
+    except OSError as exc:
+        raise OutputError(flag, target, exc.strerror or str(exc)) from None
+    os.close(fd)
+    tmp = Path(tmp_name)
+    os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; the target gets the usual mode
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise OutputError(flag, target, exc.strerror or str(exc)) from None
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
