@@ -40,6 +40,12 @@ def parse_path(path: str, source: str = "<parameter>") -> list:
     return parts
 
 
+def _join(done: str, part) -> str:
+    if isinstance(part, str):
+        return f"{done}.{part}" if done else part
+    return f"{done}[{part if isinstance(part, int) else part[1]}]"
+
+
 def _step(node, part, path, done, source):
     where = done or "<model>"
     if isinstance(part, str):
@@ -66,7 +72,7 @@ def get_value(data: dict, path: str, source: str = "<model>"):
     node, done = data, ""
     for part in parse_path(path, source):
         node = _step(node, part, path, done, source)
-        done += f".{part}" if isinstance(part, str) else f"[{part if isinstance(part, int) else part[1]}]"
+        done = _join(done, part)
     return node
 
 
@@ -77,7 +83,7 @@ def set_value(data: dict, path: str, value, source: str = "<model>") -> None:
     done = ""
     for part in parts[:-1]:
         parent = _step(parent, part, path, done, source)
-        done += f".{part}" if isinstance(part, str) else f"[{part if isinstance(part, int) else part[1]}]"
+        done = _join(done, part)
     last = parts[-1]
     old = _step(parent, last, path, done, source)
     if isinstance(old, (dict, list)):

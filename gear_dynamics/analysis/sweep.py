@@ -4,8 +4,11 @@ At every value the model is rebuilt from its YAML data with the parameter set
 (``model_path``), integrated with RK4 at ``steps_per_period`` steps per mesh period
 for ``transient_periods`` (discarded) and then ``record_periods`` (kept). Kept per
 point: the Poincare points (the DTE where the mesh phase crosses a multiple of
-2 pi, interpolated linearly between steps), max/min/mean/std of the DTE, the
-fractions of time on each flank and separated, and the mesh frequency.
+2 pi, ``poincare.poincare_section``), max/min/mean/std of the DTE, the fractions
+of time on each flank and separated, the mesh frequency, and the indicators of
+``window_analysis.analyze_window`` over the recorded periods (Poincare period, 0-1
+test K, Rosenstein exponent, contact regime, verdict) that the stability map is
+made of.
 
 Directions: ``forward`` (increasing order of the values), ``backward`` or ``both``.
 With ``carry_state`` every point starts from the final state of the previous one in
@@ -30,10 +33,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gear_dynamics.analysis.contact_regime import REGIME_NAMES
 from gear_dynamics.analysis.model_path import compiled_with
+from gear_dynamics.analysis.window_analysis import analyze_window
 from gear_dynamics.errors import ConfigError
 
 DIRECTIONS = ("forward", "backward", "both")
+VERDICTS = {0: "unknown", 1: "stable", 2: "unstable"}
 
 
 @dataclass(frozen=True)
@@ -67,12 +73,19 @@ class PointResult:
     index: int                # position in the direction's order
     value: float
     mesh_frequency: float     # rad per time unit at the point's start
+    pinion_speed: float       # mean |pinion speed| over the recorded periods, rad/s (NaN: no pinion DOF)
     poincare: np.ndarray      # DTE at mesh-phase multiples of 2 pi over the recorded periods
     dte_max: float
     dte_min: float
     dte_mean: float
     dte_std: float
     contact_fraction: tuple   # (drive flank, separated, back flank) fractions of samples
+    period: int               # Poincare period (0: none found up to poincare.MAX_PERIOD)
+    zero_one_k: float         # 0-1 test K of the section's DTE
+    lyapunov_series: float    # Rosenstein estimate from the section (1/time unit)
+    regime: int               # contact_regime code (NI, SSI, DSI)
+    verdict: int              # window_analysis VERDICT_*
+    reason: str
     dte: np.ndarray | None = None   # recorded DTE per step (kept only when asked)
 
 
@@ -97,37 +110,23 @@ class SweepResult:
         return {"direction": np.array([p.direction for p in self.points], np.int8),
                 "index": np.array([p.index for p in self.points], np.int64),
                 "value": col("value"), "mesh_frequency": col("mesh_frequency"),
+                "pinion_speed": col("pinion_speed"),
                 "dte_max": col("dte_max"), "dte_min": col("dte_min"), "dte_mean": col("dte_mean"),
-                "dte_std": col("dte_std"),
+                "dte_std": col("dte_std"), "period": col("period").astype(np.int64),
+                "zero_one_k": col("zero_one_k"), "lyapunov_series": col("lyapunov_series"),
+                "regime": col("regime").astype(np.int64), "verdict": col("verdict").astype(np.int64),
                 "contact_fraction": np.array([p.contact_fraction for p in self.points], dtype=float).reshape(n, 3),
                 "poincare": pc}
 
 
 # -- one point -------------------------------------------------------------------------------------------
 
-def poincare_points(mesh_phase: np.ndarray, signal: np.ndarray) -> np.ndarray:
-    """``signal`` where ``mesh_phase`` crosses a multiple of 2 pi (linear interpolation between samples)."""
-    k = np.floor(mesh_phase / (2 * np.pi))
-    idx = np.nonzero(np.diff(k) != 0)[0]
-    if len(idx) == 0:
-        return np.zeros(0)
-    p0, p1 = mesh_phase[idx], mesh_phase[idx + 1]
-    target = 2 * np.pi * np.where(p1 > p0, k[idx + 1], k[idx])
-    frac = (target - p0) / (p1 - p0)
-    return signal[idx] + frac * (signal[idx + 1] - signal[idx])
-
-
 def _start_state(sim, spec, carried):
-    """A fresh state, or the carried one re-homed into this point's Simulator (drive inputs of this model)."""
-    state = sim.initial_state()
+    """A fresh state, or the carried one adopted by this point's Simulator with this model's drive inputs."""
     if carried is None:
-        return state
-    t = carried.t
-    state = sim.initial_state(t0=t)
-    state.y[:] = carried.y
-    if carried.hist.shape == state.hist.shape and carried.hmeta[1] == state.hmeta[1]:
-        state.hist[:] = carried.hist
-        state.hmeta[:] = carried.hmeta
+        return sim.initial_state()
+    state = sim.adopt(carried)
+    state.drive[:] = [d.value for d in spec.drives]
     return state
 
 
@@ -160,10 +159,16 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
     ms = block.mesh(mesh, settings.line)
     contact = ms.contact
     n = max(len(contact), 1)
-    result = PointResult(0, 0, float(value), float(w), poincare_points(ms.mesh_phase, ms.dte),
+    teeth = spec.mesh(mesh).teeth_pinion if spec.mesh(mesh).phase_dof is not None else 1.0
+    win = analyze_window(ms.dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, contact, dt,
+                         pinion_teeth=teeth)
+    speed = float(np.mean(np.abs(ms.pinion_speed))) if np.all(np.isfinite(ms.pinion_speed)) else math.nan
+    result = PointResult(0, 0, float(value), float(w), speed, np.asarray(win.section_dte, float),
                          float(ms.dte.max()), float(ms.dte.min()), float(ms.dte.mean()), float(ms.dte.std()),
                          (float(np.sum(contact > 0)) / n, float(np.sum(contact == 0)) / n,
                           float(np.sum(contact < 0)) / n),
+                         int(win.poincare_period), float(win.zero_one_test_k), float(win.largest_lyapunov_exponent),
+                         int(win.contact_regime), int(win.verdict), win.verdict_reason,
                          ms.dte.copy() if keep_dte else None)
     return result, state
 
@@ -279,13 +284,17 @@ def write_csv(result: SweepResult, path) -> None:
     """One row per point: direction, index, value, mesh frequency, DTE statistics, contact fractions."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["direction", "index", result.settings.parameter, "mesh_frequency", "dte_max", "dte_min",
+        w.writerow(["direction", "index", result.settings.parameter, "mesh_frequency", "pinion_speed_rad_s",
+                    "dte_max", "dte_min",
                     "dte_mean", "dte_std", "drive_flank_fraction", "separated_fraction", "back_flank_fraction",
-                    "poincare_points"])
+                    "poincare_points", "period", "zero_one_k", "lyapunov_series", "regime", "verdict", "reason"])
         for p in result.points:
             w.writerow(["forward" if p.direction > 0 else "backward", p.index, repr(p.value),
-                        repr(p.mesh_frequency), repr(p.dte_max), repr(p.dte_min), repr(p.dte_mean),
-                        repr(p.dte_std), *(repr(c) for c in p.contact_fraction), len(p.poincare)])
+                        repr(p.mesh_frequency), repr(p.pinion_speed), repr(p.dte_max), repr(p.dte_min),
+                        repr(p.dte_mean),
+                        repr(p.dte_std), *(repr(c) for c in p.contact_fraction), len(p.poincare), p.period,
+                        repr(p.zero_one_k), repr(p.lyapunov_series), REGIME_NAMES.get(p.regime, p.regime),
+                        VERDICTS.get(p.verdict, p.verdict), p.reason])
 
 
 def plot_bifurcation(result: SweepResult, path, title: str | None = None, last: int | None = None,
@@ -318,3 +327,40 @@ def plot_bifurcation(result: SweepResult, path, title: str | None = None, last: 
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+_RANK = {2: 2, 0: 1, 1: 0}     # unstable worse than unknown worse than stable
+
+
+def stability_points(result: SweepResult) -> list:
+    """(pinion speed rad/s, regime, verdict, period, note) per swept value: the worse of the directions.
+
+    Where the forward and backward runs disagree (coexisting branches), the map must warn for the
+    worse one: an unstable verdict of either direction makes the point unstable.
+    """
+    from gear_dynamics.analysis.contact_regime import REGIME_NAMES
+    by_value: dict = {}
+    for p in result.points:
+        if not math.isfinite(p.pinion_speed):
+            continue
+        key = p.value
+        best = by_value.get(key)
+        if best is None or _RANK[p.verdict] > _RANK[best.verdict]:
+            by_value[key] = p
+    out = []
+    for p in by_value.values():
+        where = "forward" if p.direction > 0 else "backward"
+        out.append((p.pinion_speed, REGIME_NAMES.get(p.regime, "unknown"), VERDICTS.get(p.verdict, "unknown"),
+                    int(p.period), f"{where} sweep at {result.settings.parameter} = {p.value:.6g}: {p.reason}"))
+    return out
+
+
+def write_stability_map(result: SweepResult, path, model_name: str, generated_by: str = ""):
+    """The sweep's stability map (``stability_map`` format, pinion-speed bands); None when the mesh has
+    no pinion speed (a time-periodic model has no speed to map)."""
+    pts = stability_points(result)
+    if not pts:
+        return None
+    from gear_dynamics.analysis import stability_map as sm
+    smap = sm.StabilityMap(model_name, result.mesh, tuple(sm.bands_from_points(pts)), generated_by)
+    return sm.write_stability_map(path, smap)
