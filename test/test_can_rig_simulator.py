@@ -63,7 +63,8 @@ def test_perturbed_model_scales_mesh_stiffness_and_damping():
     assert pert.name == "amt_two_speed+perturbed"
     for a, b in zip(nominal.meshes, pert.meshes):
         assert b.stiffness.mean == pytest.approx(1.05 * a.stiffness.mean)
-        assert np.allclose(b.stiffness.cos, 1.05 * a.stiffness.cos) and np.allclose(b.stiffness.sin, 1.05 * a.stiffness.sin)
+        assert np.allclose(b.stiffness.cos, 1.05 * a.stiffness.cos)
+        assert np.allclose(b.stiffness.sin, 1.05 * a.stiffness.sin)
         for la, lb in zip(a.lines, b.lines):
             assert lb.damping == pytest.approx(1.1 * la.damping)
             assert lb.backlash_half == la.backlash_half
