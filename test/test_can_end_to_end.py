@@ -1,0 +1,190 @@
+"""Rig simulator -> slcan over a pty -> can_bridge -> ROS, and commands back: separate processes.
+
+The simulator creates and names the pty and plays the USB-CAN adapter; the bridge opens it
+with python-can's slcan interface, as it would open a real adapter. This test's node listens
+to /rig/drive, /rig/can/rx, /rig/can/tx and /diagnostics and publishes /gear/damping_cmd.
+"""
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+from ros_processes import NodeProcess
+
+from gear_dynamics.hil.profiles import RPM, run_up
+from gear_dynamics.io.can_codec import RigDatabase
+
+# the profile the simulator runs (its parameters below): hold 600 rpm 1 s, ramp to 6000 rpm in 3 s, hold
+START_RPM, END_RPM, START_HOLD, RAMP = 600.0, 6000.0, 1.0, 3.0
+PROFILE = run_up(START_RPM, END_RPM, ramp_s=RAMP, hold_s=10.0, start_hold_s=START_HOLD)
+
+
+def sim_params(link, **extra):
+    p = {"pty_link": str(link), "profile": "run_up", "speed_rpm": START_RPM, "end_rpm": END_RPM,
+         "ramp_s": RAMP, "hold_s": 10.0, "start_hold_s": START_HOLD, "motor_time_constant": 0.0,
+         "publish_measured": False}
+    p.update(extra)
+    return p
+
+
+def profile_start(sim: NodeProcess, timeout=30.0) -> float:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = re.search(r"profile start: ([0-9.]+)", sim.log())
+        if m and "pty ready" in sim.log():
+            return float(m.group(1))
+        assert sim.alive(), sim.log()
+        time.sleep(0.05)
+    raise AssertionError(sim.log())
+
+
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class Listener:
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from gear_dynamics.nodes import topics
+        from gear_dynamics_msgs.msg import CanFrame, DampingCommand, DriveState
+        self.drive, self.rx, self.tx, self.diag = [], [], [], {}
+        node.create_subscription(DriveState, topics.DRIVE, self.drive.append, topics.qos())
+        node.create_subscription(CanFrame, topics.CAN_RX, self.rx.append, topics.qos(500))
+        node.create_subscription(CanFrame, topics.CAN_TX, self.tx.append, topics.qos(500))
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, 50)
+        self.cmd_pub = node.create_publisher(DampingCommand, topics.DAMPING_CMD, topics.qos())
+
+    def _on_diag(self, arr):
+        for s in arr.status:
+            self.diag.setdefault(s.name, []).append((s.level[0], s.message, {kv.key: kv.value for kv in s.values}))
+
+    def last_diag(self, prefix):
+        for name, entries in self.diag.items():
+            if name.startswith(prefix):
+                return entries[-1]
+        return None
+
+
+def spin_until(executor, cond, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        if cond():
+            return True
+    return cond()
+
+
+def damping_block(value, k):
+    from gear_dynamics_msgs.msg import DampingCommand
+    m = DampingCommand()
+    m.sample_period = 1e-4
+    m.first_sample_index = 100 * k
+    m.mesh_name = "first"
+    m.enabled = True
+    m.unit = DampingCommand.UNIT_FORCE
+    m.command_limit = math.inf
+    m.rate_limit = math.inf
+    m.command = [0.5 * value, value]          # the newest sample is what a frame carries
+    return m
+
+
+def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_executor):
+    db = RigDatabase()
+    link = tmp_path / "rig.pty"
+    lis = Listener(ros_node)
+    with NodeProcess("rig_simulator", params=sim_params(link)) as sim:
+        t0 = profile_start(sim)
+        with NodeProcess("can_bridge", params={"channel": str(link), "command_timeout": 60.0}) as bridge:
+            bridge.wait_ready()
+            assert spin_until(ros_executor, lambda: len(lis.drive) > 20, 30), bridge.log()
+            sent = []
+            k = 0
+            t_end = t0 + START_HOLD + RAMP + 0.5            # through the ramp into the top hold
+            while time.time() < t_end:
+                if k % 5 == 0:                              # a block every ~100 ms
+                    value = 100.0 + 1.5 * k
+                    lis.cmd_pub.publish(damping_block(value, k))
+                    sent.append(value)
+                k += 1
+                spin_until(ros_executor, lambda: False, 0.02)
+            # the simulator decoded the last command frame from the bus (diagnostics at 1 Hz)
+            assert spin_until(ros_executor, lambda: (lis.last_diag("rig_simulator") or (0, "", {}))[2]
+                              .get("latest_command") == f"{sent[-1]:g}", 5), (sent[-1], lis.last_diag("rig_simulator"))
+            assert bridge.alive() and sim.alive()
+            bridge_diag = lis.last_diag("can_bridge")
+
+    # /rig/drive: the simulator's profile at the frame timestamps
+    drive = lis.drive
+    assert len(drive) > 200
+    assert all(m.source == m.SOURCE_CAN and m.source_id == str(link) and m.header.frame_id == "rig" for m in drive)
+    lat = []
+    for m in drive:
+        tau = stamp(m) - t0                                  # profile time the bridge stamped it at
+        rpm = m.motor_speed / RPM
+        assert math.isfinite(m.motor_speed) and math.isfinite(m.brake_torque)
+        if tau < START_HOLD - 0.3:
+            assert rpm == pytest.approx(START_RPM, abs=1e-6)
+        elif START_HOLD + 0.01 < tau < START_HOLD + RAMP - 0.3:
+            # on the ramp: the time the frame was sent is the profile's inverse at its speed
+            tau_sent = START_HOLD + (rpm - START_RPM) / (END_RPM - START_RPM) * RAMP
+            lat.append(tau - tau_sent)
+        elif tau > START_HOLD + RAMP + 0.3:
+            assert rpm == pytest.approx(END_RPM, abs=1e-6)
+    lat = np.array(lat)
+    assert len(lat) > 100
+    # 0.5 rpm quantisation is 0.28 ms on this ramp; bus + decode latency must be positive and small
+    assert lat.min() > -0.001 and np.median(lat) < 0.05 and lat.max() < 0.5, (lat.min(), np.median(lat), lat.max())
+
+    # raw frames: each /rig/drive message comes from a 0x100 frame on /rig/can/rx with the same stamp and bytes
+    rx_ids = {f.id for f in lis.rx}
+    assert {0x100, 0x110, 0x701, 0x702} <= rx_ids <= set(db.by_id)
+    by_stamp = {(stamp(f), f.id): f for f in lis.rx}
+    for m in drive[::10]:
+        f = by_stamp[(stamp(m), 0x100)]
+        assert f.direction == f.DIRECTION_RX and f.dlc == 8 == len(f.data) and not f.is_extended
+        vals = db.db.decode_message(0x100, bytes(f.data))
+        assert vals["MotorSpeed"] * RPM == pytest.approx(m.motor_speed, abs=1e-9)
+
+    # commands: every frame on /rig/can/tx decodes to a value we published, the last one to the last
+    tx_cmd = [f for f in lis.tx if f.id == 0x200]
+    assert {f.id for f in lis.tx} == {0x200, 0x710}
+    assert all(f.direction == f.DIRECTION_TX and f.dlc == len(f.data) == db.by_id[f.id].length for f in lis.tx)
+    assert all(bytes(f.data) == b"\x05" for f in lis.tx if f.id == 0x710)     # suite heartbeat: operational
+    values = [db.db.decode_message(0x200, bytes(f.data))["DampingValue"] for f in tx_cmd]
+    assert len(values) >= 0.9 * len(sent)
+    assert all(any(abs(v - s) < 5e-4 for s in sent) for v in values)
+    assert values[-1] == pytest.approx(sent[-1], abs=5e-4)
+    enabled = {db.db.decode_message(0x200, bytes(f.data))["DampingEnabled"] for f in tx_cmd}
+    assert enabled == {1}
+    # command frames never faster than the DBC's 10 ms cycle
+    times = np.array([stamp(f) for f in tx_cmd])
+    assert np.min(np.diff(times)) > 0.0095
+    assert bridge_diag is not None and bridge_diag[2]["rejected_bad_checksum"] == "0"
+
+
+def test_silent_drive_heartbeat_stops_drive_and_reports_stale(tmp_path, ros_node, ros_executor):
+    link = tmp_path / "rig.pty"
+    lis = Listener(ros_node)
+    stop_at = 2.5
+    with NodeProcess("rig_simulator", params=sim_params(link, drive_heartbeat_stop_s=stop_at)) as sim:
+        t0 = profile_start(sim)
+        with NodeProcess("can_bridge", params={"channel": str(link), "heartbeat_timeout": 0.3}) as bridge:
+            bridge.wait_ready()
+            assert spin_until(ros_executor, lambda: len(lis.drive) > 10, 30), bridge.log()
+
+            def stale():
+                d = lis.last_diag("can_bridge")
+                return d is not None and d[0] == 2 and "drive stale" in d[1] and time.time() > t0 + stop_at + 1.0
+            assert spin_until(ros_executor, stale, 20), (lis.last_diag("can_bridge"), bridge.log())
+            n_then = len(lis.drive)
+            spin_until(ros_executor, lambda: False, 1.0)
+            assert len(lis.drive) == n_then                 # nothing published while stale
+            d = lis.last_diag("can_bridge")
+            assert int(d[2]["rejected_stale_heartbeat"]) > 50  # status frames kept coming, refused
+            assert bridge.alive()
+            assert "drive stale: drive heartbeat stale" in bridge.log()
+    last = max(stamp(m) for m in lis.drive) - t0
+    # the last accepted frame: within the timeout after the last heartbeat (sent before stop_at)
+    assert stop_at - 0.2 < last <= stop_at + 0.3 + 0.02
