@@ -1,0 +1,166 @@
+"""`bag play` as a process over real rclpy: byte-identical messages with the recorded timing,
+--rate, --topics, --remap, --clock, --start/--duration; bags from another tool and damaged bags play."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+T0 = 1_700_000_000_000_000_000
+# 40 drive messages 20 ms apart, a 300 ms hole after the 20th; a state block every 2nd drive message
+TIMES = [T0 + k * 20_000_000 + (300_000_000 if k >= 20 else 0) for k in range(40)]
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag import BagWriter, default_qos
+    from gear_dynamics_msgs.msg import DriveState, MeshStateBlock
+    path = tmp_path_factory.mktemp("play") / "b"
+    with BagWriter(path, chunk_size=1024) as w:
+        w.add_topic("/rig/drive", "gear_dynamics_msgs/msg/DriveState", [default_qos(depth=50)])
+        w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock", [default_qos(depth=200)])
+        for k, t in enumerate(TIMES):
+            w.write("/rig/drive", serialize_message(DriveState(motor_speed=float(k))), t)
+            if k % 2 == 0:
+                w.write("/gear/state", serialize_message(MeshStateBlock(dte=[float(k)] * 4, first_sample_index=k)),
+                        t + 1)
+    return path
+
+
+class Listener:
+    """Raw subscriptions in the test process, spun in a thread; arrival times by monotonic clock."""
+
+    def __init__(self, node, executor, topics: dict):
+        from rclpy.qos import QoSProfile
+        self.got = {t: [] for t in topics}
+        for t, cls in topics.items():
+            node.create_subscription(cls, t, self._cb(t), QoSProfile(depth=1000), raw=True)
+        self.executor = executor
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _cb(self, topic):
+        def cb(data):
+            self.got[topic].append((time.monotonic(), bytes(data)))
+        return cb
+
+    def _spin(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(5)
+
+
+def play(bag, *args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(bag),
+                           "--wait-for-subscribers", "15", *args], capture_output=True, text=True, cwd=REPO,
+                          timeout=timeout)
+
+
+def recorded(bag, topic):
+    from gear_dynamics.io.bag import BagReader
+    return [(m.log_time, m.data) for m in BagReader(bag).messages([topic])]
+
+
+@pytest.fixture
+def listen(ros_node, ros_executor):
+    made = []
+
+    def make(topics):
+        made.append(Listener(ros_node, ros_executor, topics))
+        return made[-1]
+    yield make
+    for x in made:
+        x.close()
+
+
+def test_play_is_byte_identical_with_the_recorded_timing(bag, listen):
+    from gear_dynamics_msgs.msg import DriveState, MeshStateBlock
+    lis = listen({"/rig/drive": DriveState, "/gear/state": MeshStateBlock})
+    out = play(bag)
+    assert out.returncode == 0, out.stderr
+    time.sleep(0.3)
+    for topic in ("/rig/drive", "/gear/state"):
+        assert [d for _, d in lis.got[topic]] == [d for _, d in recorded(bag, topic)]
+    arrivals = [t for t, _ in lis.got["/rig/drive"]]
+    span = arrivals[-1] - arrivals[0]
+    assert span == pytest.approx((TIMES[-1] - TIMES[0]) / 1e9, abs=0.15)
+    assert arrivals[20] - arrivals[19] == pytest.approx(0.32, abs=0.1)        # the hole is kept
+    assert "played 60 messages" in out.stdout
+
+
+def test_rate_topics_and_remap(bag, listen):
+    from gear_dynamics_msgs.msg import DriveState, MeshStateBlock
+    lis = listen({"/replay/drive": DriveState, "/gear/state": MeshStateBlock})
+    out = play(bag, "--rate", "2", "--topics", "/rig/drive", "--remap", "/rig/drive:=/replay/drive")
+    assert out.returncode == 0, out.stderr
+    time.sleep(0.3)
+    assert [d for _, d in lis.got["/replay/drive"]] == [d for _, d in recorded(bag, "/rig/drive")]
+    assert lis.got["/gear/state"] == []
+    arrivals = [t for t, _ in lis.got["/replay/drive"]]
+    assert arrivals[-1] - arrivals[0] == pytest.approx((TIMES[-1] - TIMES[0]) / 2e9, abs=0.12)
+
+
+def test_clock_start_and_duration(bag, listen):
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from gear_dynamics_msgs.msg import DriveState
+    lis = listen({"/rig/drive": DriveState, "/clock": Clock})
+    out = play(bag, "--topics", "/rig/drive", "--clock", "--clock-rate", "50", "--start", "0.1", "--duration", "0.6")
+    assert out.returncode == 0, out.stderr
+    time.sleep(0.3)
+    lo, hi = T0 + 100_000_000, T0 + 700_000_000
+    want = [d for t, d in recorded(bag, "/rig/drive") if lo <= t <= hi]
+    assert [d for _, d in lis.got["/rig/drive"]] == want and len(want) == 16
+    clock = [deserialize_message(d, Clock).clock for _, d in lis.got["/clock"]]
+    ns = [c.sec * 1_000_000_000 + c.nanosec for c in clock]
+    assert len(ns) >= 10 and ns == sorted(ns)
+    assert lo <= ns[0] <= lo + 100_000_000 and hi - 150_000_000 <= ns[-1] <= hi + 50_000_000
+
+
+def test_bag_from_rosbags_writer_plays(tmp_path, listen):
+    from test_bag_format import write_rosbags_bag
+
+    from gear_dynamics_msgs.msg import DriveState
+    write_rosbags_bag(tmp_path / "rb", n=10)
+    lis = listen({"/rig/drive": DriveState})
+    out = play(tmp_path / "rb", "--rate", "4", "--topics", "/rig/drive")
+    assert out.returncode == 0, out.stderr
+    time.sleep(0.3)
+    from rclpy.serialization import deserialize_message
+    assert [deserialize_message(d, DriveState).motor_speed for _, d in lis.got["/rig/drive"]] == \
+        [10.0 * i for i in range(10)]
+
+
+def test_damaged_bag_plays_up_to_the_damage(bag, tmp_path, listen):
+    from gear_dynamics.io.bag import BagReader
+    from gear_dynamics_msgs.msg import DriveState
+    shutil.copytree(bag, tmp_path / "cut")
+    f = tmp_path / "cut" / "b_0.mcap"
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    r = BagReader(tmp_path / "cut")
+    before = [m.data for m in r.messages(["/rig/drive"])]
+    lis = listen({"/rig/drive": DriveState})
+    out = play(tmp_path / "cut", "--rate", "4", "--topics", "/rig/drive")
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
+    assert f"error: {f}: damaged at byte {r.damage[0].offset}" in out.stderr
+    time.sleep(0.3)
+    assert [d for _, d in lis.got["/rig/drive"]] == before and before
+
+
+def test_bad_arguments_are_one_line(bag):
+    for args in (["--rate", "0"], ["--remap", "rig:=x"]):
+        out = play(bag, *args)
+        assert out.returncode == 2 and "Traceback" not in out.stderr and "error:" in out.stderr, out.stderr
