@@ -1,0 +1,190 @@
+"""can_bridge as its own process on a real slcan pty played by this test: fuzz and a lost bus.
+
+This test is the adapter (gear_dynamics.io.slcan.SlcanAdapter) and the rig (frames from
+FrameEncoder); the bridge opens the pty with python-can's slcan interface as on a rig PC.
+"""
+import math
+import random
+import threading
+import time
+
+import pytest
+from ros_processes import NodeProcess
+from test_can_end_to_end import Listener, spin_until, stamp
+
+from gear_dynamics.io.can_codec import FrameEncoder, RawFrame, Rejection, RigDatabase, RigMonitor, frame_checksum
+from gear_dynamics.io.slcan import SlcanAdapter
+
+
+class FakeRig:
+    """Drive and brake at the DBC's rates on an adapter; optional junk after every status slot."""
+
+    def __init__(self, adapter, db, junk=None, seed=1):
+        self.adapter, self.db, self.junk = adapter, db, junk
+        self.enc = FrameEncoder(db)
+        self.rng = random.Random(seed)
+        self.sent: list[RawFrame] = []          # every frame put on the bus, in order
+        self.malformed = 0                      # lines python-can cannot parse
+        self.drive_rpm = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+
+    def put(self, f: RawFrame):
+        if self.adapter.send(f.arbitration_id, f.data, f.is_extended, f.is_remote):
+            self.sent.append(RawFrame(f.arbitration_id, f.data, time.time(), f.is_extended, f.is_remote, False,
+                                      f.is_fd))
+
+    def _run(self):
+        n = 0
+        while not self._stop.is_set() and not self.adapter.is_open:
+            time.sleep(0.005)
+        while not self._stop.is_set():
+            t = time.time()
+            if n % 10 == 0:
+                self.put(self.enc.heartbeat("DriveMotor"))
+                self.put(self.enc.heartbeat("Brake"))
+            rpm = self.rng.randrange(0, 24000) * 0.5
+            self.put(self.enc.encode("DriveMotorStatus", {"MotorSpeed": rpm, "MotorTorque": 1.0}))
+            self.drive_rpm.append(rpm)
+            self.put(self.enc.encode("BrakeStatus", {"BrakeTorque": 2.0, "BrakeMode": 1}))
+            if self.junk is not None:
+                self.junk(self)
+            n += 1
+            time.sleep(max(0.0, 0.01 - (time.time() - t)))
+
+
+def raw_authentic(db, enc, name, raw):
+    m = db.by_name[name]
+    c = enc._counter[name]
+    enc._counter[name] = (c + 1) % 16
+    vals = dict(raw, **{db.counter_signal[name]: c, db.checksum_signal[name]: 0})
+    vals[db.checksum_signal[name]] = frame_checksum(m.frame_id, m.encode(vals, scaling=False, strict=False))
+    return bytes(m.encode(vals, scaling=False, strict=False))
+
+
+def junk(rig: FakeRig):
+    """Ten frames of random trouble per 10 ms slot (each with one cause the bridge must find)."""
+    rng, db = rig.rng, rig.db
+    for _ in range(10):
+        k = rng.random()
+        if k < 0.2:
+            ident = rng.randrange(0x800)
+            if ident not in db.by_id:
+                rig.put(RawFrame(ident, rng.randbytes(rng.randrange(9))))
+        elif k < 0.3:
+            rig.put(RawFrame(rng.randrange(1 << 29), rng.randbytes(rng.randrange(9)), is_extended=True))
+        elif k < 0.4:
+            ident = rng.choice(sorted(db.by_id))
+            rig.put(RawFrame(ident, rng.randbytes(rng.choice([n for n in range(9) if n != db.by_id[ident].length]))))
+        elif k < 0.5:
+            data = bytearray(rng.randbytes(8))
+            if data[7] == frame_checksum(0x100, bytes(data)):
+                data[7] ^= 1
+            rig.put(RawFrame(0x100, bytes(data)))
+        elif k < 0.6:
+            rig.put(RawFrame(rng.choice([0x100, 0x110]), b"", is_remote=True))
+        elif k < 0.7:
+            rig.put(RawFrame(0x100, raw_authentic(db, rig.enc, "DriveMotorStatus",
+                                                  {"MotorSpeed": rng.choice([-32768, 32767]), "MotorTorque": 0})))
+        elif k < 0.75:
+            rig.put(RawFrame(0x701, bytes([rng.choice([1, 2, 3, 6, 100])])))
+        elif k < 0.85:
+            last = [f for f in rig.sent[-30:] if f.arbitration_id == 0x110]
+            if last:
+                rig.put(RawFrame(0x110, last[-1].data))          # a replay
+        elif k < 0.9:
+            # python-can's slcan parser raises on these: the bridge counts them as decode errors
+            if rig.adapter.send_raw(rng.choice([b"t12\r", b"tGGG1AA\r", b"T1234\r"])):
+                rig.malformed += 1
+        # else: quiet
+
+
+def test_fuzz_over_the_real_bridge_process(tmp_path, ros_node, ros_executor):
+    db = RigDatabase()
+    lis = Listener(ros_node)
+    link = tmp_path / "fuzz.pty"
+    with SlcanAdapter(link) as adapter, NodeProcess("can_bridge", params={"channel": str(link)}) as bridge:
+        bridge.wait_ready()
+        rig = FakeRig(adapter, db, junk=junk).start()
+        try:
+            spin_until(ros_executor, lambda: False, 3.0)
+        finally:
+            rig.stop()
+        n_sent = len(rig.sent)
+
+        def settled():
+            d = lis.last_diag("can_bridge")
+            return d is not None and int(d[2]["rx_frames"]) == n_sent
+        assert spin_until(ros_executor, settled, 15), (n_sent, lis.last_diag("can_bridge"), adapter.dropped)
+        spin_until(ros_executor, lambda: False, 0.3)
+        assert bridge.alive() and "Traceback" not in bridge.log(), bridge.log()
+        diag = lis.last_diag("can_bridge")[2]
+    assert adapter.dropped == 0, "the pty overflowed: counts below would not be comparable"
+    assert n_sent > 2000 and rig.malformed > 50
+    # the same frames through the plain decode path give the same verdicts (heartbeats every 100 ms,
+    # so a receive delay under 0.4 s cannot change one)
+    ref = RigMonitor(db, heartbeat_timeout=0.5)
+    expected_drive = [s for s in (ref.feed(f) for f in rig.sent) if s is not None]
+    for cause in Rejection:
+        extra = rig.malformed if cause is Rejection.DECODE_ERROR else 0
+        assert int(diag[f"rejected_{cause.value}"]) == ref.rejected[cause] + extra, cause
+    for cause in (Rejection.UNKNOWN_ID, Rejection.WRONG_DLC, Rejection.BAD_CHECKSUM, Rejection.BAD_COUNTER,
+                  Rejection.OUT_OF_RANGE, Rejection.DECODE_ERROR):
+        assert ref.rejected[cause] > 10, cause
+    assert diag["frame_errors"] == "0"
+    # every valid drive frame came through, in order, finite and equal to what was sent
+    assert len(lis.drive) == len(expected_drive) == int(diag["drive_published"])
+    for i, (got, exp) in enumerate(zip(lis.drive, expected_drive)):
+        assert math.isfinite(got.motor_speed) and math.isfinite(got.motor_torque)
+        assert got.motor_speed == pytest.approx(exp.motor_speed, abs=1e-9)
+        # brake torque: NaN (not available) only before the first brake status, as the reference says
+        assert math.isfinite(got.brake_torque) or (i == 0 and math.isnan(exp.brake_torque))
+
+
+def test_pty_closed_under_the_bridge_and_reopened(tmp_path, ros_node, ros_executor):
+    db = RigDatabase()
+    lis = Listener(ros_node)
+    link = tmp_path / "lost.pty"
+    params = {"channel": str(link), "reopen_initial_s": 0.05, "reopen_max_s": 0.4}
+    adapter = SlcanAdapter(link)
+    rig = FakeRig(adapter, db).start()
+    with NodeProcess("can_bridge", params=params) as bridge:
+        try:
+            bridge.wait_ready()
+            assert spin_until(ros_executor, lambda: len(lis.drive) > 20, 20), bridge.log()
+            rig.stop()
+            adapter.close()                              # unplugged: the port errors, the link is gone
+            t_lost = time.time()
+
+            def level_is(level, text):
+                def cond():
+                    d = lis.last_diag("can_bridge")
+                    return d is not None and d[0] == level and text in d[1]
+                return cond
+            assert spin_until(ros_executor, level_is(2, "bus"), 10), lis.last_diag("can_bridge")
+            assert "CAN bus lost" in bridge.log()
+            spin_until(ros_executor, lambda: False, 1.5)    # a few failed attempts with backoff
+            n_during = len([m for m in lis.drive if stamp(m) > t_lost])
+            assert n_during == 0
+            adapter = SlcanAdapter(link)                   # plugged in again: a new pty behind the same name
+            rig = FakeRig(adapter, db, seed=2).start()
+            t_back = time.time()
+            assert spin_until(ros_executor, lambda: len([m for m in lis.drive if stamp(m) > t_back]) > 20, 20), \
+                bridge.log()
+            assert spin_until(ros_executor, level_is(0, "reopened 1x"), 10), lis.last_diag("can_bridge")
+            assert "CAN bus reopened" in bridge.log()
+            assert lis.last_diag("can_bridge")[2]["reopen_count"] == "1"
+            # commands reach the new adapter too (the suite heartbeat is on the bus again)
+            assert spin_until(ros_executor, lambda: adapter.frames_from_host > 3, 5)
+            assert bridge.alive()
+        finally:
+            rig.stop()
+            adapter.close()
