@@ -16,6 +16,7 @@ CONSOLE_SCRIPTS = [
     'gear-dynamics = gear_dynamics.cli:main',
     'recorder = gear_dynamics.nodes.recorder:main',
     'player = gear_dynamics.nodes.player:main',
+    'mesh_analyzer = gear_dynamics.nodes.mesh_analyzer:main',
 ]
 
 

@@ -34,12 +34,28 @@ def _empty(teeth_shaft_frequency=math.nan) -> OrderSpectrum:
     return OrderSpectrum(e, e, 0.0, teeth_shaft_frequency, e, e, e, math.nan)
 
 
+def resample_on_phase(grid, phi, x, rate=None, sample_period: float = 1.0):
+    """x at the phases ``grid`` (phi strictly increasing). With ``rate`` (dx/dt per sample) cubic
+    Hermite interpolation in time, the crossing instant of each grid phase found linearly between
+    samples: fourth-order accurate, so 15 samples per mesh cycle still keep a mesh harmonic's
+    amplitude (linear interpolation would lose ~1 % there). Without it, linear."""
+    if rate is None:
+        return np.interp(grid, phi, x)
+    i = np.clip(np.searchsorted(phi, grid, side="right") - 1, 0, len(phi) - 2)
+    s = (grid - phi[i]) / (phi[i + 1] - phi[i])
+    h = sample_period
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * x[i] + (s3 - 2 * s2 + s) * h * rate[i]
+            + (-2 * s3 + 3 * s2) * x[i + 1] + (s3 - s2) * h * rate[i + 1])
+
+
 def order_spectrum(signal, mesh_phase, sample_period: float, teeth: float = 1.0,
-                   n_dominant: int = DOMINANT_COUNT) -> OrderSpectrum:
+                   n_dominant: int = DOMINANT_COUNT, rate=None) -> OrderSpectrum:
     """Single-sided amplitude spectrum of ``signal`` over pinion orders.
 
     The signal is interpolated onto a uniform grid of the unwrapped mesh phase (as many points as
-    samples), cut to a whole number of pinion revolutions when the window holds at least four
+    samples; cubic Hermite when its time derivative ``rate`` is given, see
+    :func:`resample_on_phase`), cut to a whole number of pinion revolutions when the window holds at least four
     (else of mesh cycles) so integer orders fall on bins, the mean removed, Hann-windowed and
     amplitude-corrected (2|X|/sum(w)). Dominant orders are the largest local maxima, refined by
     parabolic interpolation of the log amplitude over the peak's three bins. Frequencies (Hz) are
@@ -47,12 +63,15 @@ def order_spectrum(signal, mesh_phase, sample_period: float, teeth: float = 1.0,
     """
     x = np.asarray(signal, float)
     phi = np.asarray(mesh_phase, float)
+    v = None if rate is None else np.asarray(rate, float)
     teeth = float(teeth) if teeth and math.isfinite(teeth) and teeth > 0 else 1.0
     if len(x) != len(phi):
         raise ValueError(f"signal and mesh_phase differ in length: {len(x)}, {len(phi)}")
     n = len(x)
     if n < 16 or not np.all(np.isfinite(x)) or not np.all(np.isfinite(phi)):
         return _empty()
+    if v is not None and (len(v) != n or not np.all(np.isfinite(v))):
+        v = None
     if phi[-1] < phi[0]:
         phi = -phi
     if np.any(np.diff(phi) <= 0):
@@ -62,6 +81,7 @@ def order_spectrum(signal, mesh_phase, sample_period: float, teeth: float = 1.0,
         k = int(np.argmax(np.diff(edges)))
         lo, hi = edges[k] + 1, edges[k + 1] + 1
         x, phi = x[lo:hi], phi[lo:hi]
+        v = None if v is None else v[lo:hi]
         n = len(x)
         if n < 16:
             return _empty()
@@ -73,7 +93,7 @@ def order_spectrum(signal, mesh_phase, sample_period: float, teeth: float = 1.0,
     span = 2 * math.pi * span_cycles
     m = n
     grid = phi[0] + span * np.arange(m) / m
-    y = np.interp(grid, phi, x)
+    y = resample_on_phase(grid, phi, x, v, sample_period)
     t_end = np.interp(phi[0] + span, phi, np.arange(n) * sample_period)
     shaft_frequency = span_cycles / teeth / t_end if t_end > 0 else math.nan
     y = y - np.mean(y)

@@ -178,3 +178,23 @@ def read_stability_map(path) -> StabilityMap:
             raise ConfigError(source, f"{key}.low", b["low"], f"bands sorted and not overlapping (>= {bands[-1].high})")
         bands.append(Band(float(b["low"]), float(b["high"]), b["regime"], b["verdict"], period, str(b.get("note", ""))))
     return StabilityMap(top["model"], top["mesh"], tuple(bands), str(top.get("generated_by", "")))
+
+
+def stability_maps_dir() -> Path:
+    """config/stability_maps of a source checkout, else of the installed share directory."""
+    here = Path(__file__).resolve().parents[2] / "config" / "stability_maps"
+    if here.is_dir():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory("gear_dynamics")) / "config" / "stability_maps"
+    except (ImportError, LookupError):
+        return here
+
+
+def resolve_map_path(name_or_path) -> Path:
+    """A path as given, or a shipped map's name (``amt_two_speed``) in config/stability_maps/."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    return stability_maps_dir() / f"{name_or_path}.yaml"

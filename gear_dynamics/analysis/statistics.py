@@ -70,3 +70,15 @@ def window_statistics(dte, mesh_force, pinion_speed, mesh_phase, sample_period: 
         mesh_force_max=float(np.max(force)),
         pinion_speed_mean=float(np.mean(speed)) if np.all(np.isfinite(speed)) else math.nan,
         mesh_frequency=mean_mesh_frequency(phase, sample_period), pinion_teeth=teeth)
+
+
+def speed_trend(pinion_speed, sample_period: float) -> tuple[float, float]:
+    """(speed at the window's last sample, rate) from a least-squares line through the pinion
+    speed over the window: rad/s and rad/s^2. (NaN, NaN) for an unknown speed or < 2 samples."""
+    w = np.asarray(pinion_speed, float)
+    n = len(w)
+    if n < 2 or not np.all(np.isfinite(w)):
+        return math.nan, math.nan
+    t = np.arange(n) * sample_period
+    slope, intercept = np.polyfit(t, w, 1)
+    return float(intercept + slope * t[-1]), float(slope)

@@ -5,9 +5,9 @@
 - statistics (statistics.py) of DTE, mesh force and the operating point;
 - the DTE order spectrum (order_spectrum.py) and its dominant orders;
 - the Poincare section once per mesh cycle at ``poincare_phase`` and its period (poincare.py);
-- the 0-1 test K (zero_one_test.py) on the section's DTE samples (one per mesh cycle, the
-  sampling the test wants for a flow);
-- the largest Lyapunov exponent (lyapunov_series.py, Rosenstein) of the same once-per-cycle
+- when the section does not repeat (or always, on request): the 0-1 test K (zero_one_test.py)
+  on the section's DTE samples (one per mesh cycle, the sampling the test wants for a flow), and
+  the largest Lyapunov exponent (lyapunov_series.py, Rosenstein) of the same once-per-cycle
   series, a map: lambda per cycle x the mean mesh frequency gives 1/s;
 - the contact regime (contact_regime.py).
 
@@ -45,7 +45,7 @@ MIN_SAMPLES = 64
 MIN_CYCLES = 16              # mesh cycles a window needs before the section says anything
 K_CHAOS = 0.5                # 0-1 test: K ~ 0 regular, ~ 1 chaotic; the midpoint separates them
 LINE_FRACTION_MIN = 0.5      # "broadband": less than half the DTE energy in the dominant lines
-SECTION_POINTS_MAX = 1000    # newest section points the 0-1 test and Lyapunov use (cost cap)
+SECTION_POINTS_MAX = 500     # newest section points the 0-1 test and Lyapunov use (cost cap)
 ZERO_ONE_C_COUNT = 32        # frequencies c for the live test (the paper's 100 costs 3x more)
 SPEED_CHANGE_MAX = 0.02      # relative change of the mesh frequency over the window for "steady speed"
 
@@ -94,8 +94,14 @@ def _pct(f: float) -> str:
 
 def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_state, sample_period: float,
                    poincare_phase: float = 0.0, pinion_teeth: float | None = None,
-                   n_dominant: int = DOMINANT_COUNT, zero_one_c_count: int = ZERO_ONE_C_COUNT) -> WindowAnalysis:
-    """Analyse one window of consecutive samples of one mesh (MeshStateBlock arrays, SI)."""
+                   n_dominant: int = DOMINANT_COUNT, zero_one_c_count: int = ZERO_ONE_C_COUNT,
+                   chaos_indicators_always: bool = False) -> WindowAnalysis:
+    """Analyse one window of consecutive samples of one mesh (MeshStateBlock arrays, SI).
+
+    The 0-1 test and the Lyapunov exponent are computed when the section does not repeat (they
+    decide between chaos and quasi-periodic motion there) or with ``chaos_indicators_always``;
+    otherwise they are NaN (MeshAnalysis: not computed for this window).
+    """
     arrays = [np.asarray(a, float) for a in (dte, dte_rate, mesh_force, pinion_speed, mesh_phase)]
     dte, rate, force, speed, phase = arrays
     contact = np.asarray(contact_state)
@@ -112,7 +118,7 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
 
     st = window_statistics(dte, force, speed, phase, sample_period, pinion_teeth)
     spec = order_spectrum(dte, phase, sample_period, st.pinion_teeth if math.isfinite(st.pinion_teeth) else 1.0,
-                          n_dominant)
+                          n_dominant, rate=rate)
     sec = poincare_section(phase, dte, rate, sample_period, poincare_phase)
     cycles = abs(phase[-1] - phase[0]) / (2 * math.pi)
     speed_change = relative_speed_change(phase, sample_period)
@@ -120,7 +126,11 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
     period = poincare_period(sec.points(), scale) if len(sec) else 0
     obs = sec.dte[-SECTION_POINTS_MAX:]
     fixed_point = len(obs) > 0 and np.ptp(obs) <= PERIOD_RELATIVE_TOLERANCE * max(scale[0], np.finfo(float).tiny)
-    if fixed_point:
+    if period > 0 and not chaos_indicators_always:
+        # a repeating section is regular whatever K and lambda say: not computed (NaN), which halves
+        # the cost of the common, regular window (bench/bench_analyzer.py)
+        k, lam = math.nan, math.nan
+    elif fixed_point:
         # the once-per-cycle observable is constant to the section's resolution: the 0-1 test of a
         # constant is 0; the Lyapunov estimate would only measure interpolation noise
         k, lam = 0.0, math.nan

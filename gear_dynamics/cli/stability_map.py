@@ -89,7 +89,9 @@ def _run(args) -> int:
         if not getattr(args, key) > 0:
             raise ConfigError(f"--{key.replace('_', '-')}", key, getattr(args, key), "a duration > 0 in s")
     spec = load_model_spec(args.model)
-    spec.mesh(args.mesh)                           # KeyError naming the meshes if it is not there
+    meshes = [m.name for m in spec.meshes]
+    if args.mesh not in meshes:
+        raise ConfigError(str(spec.source), "--mesh", args.mesh, "one of " + ", ".join(meshes))
     if args.drive not in [d.name for d in spec.drives]:
         raise ConfigError(str(spec.source), "--drive", args.drive, "one of " + ", ".join(d.name for d in spec.drives))
     verdicts = {VERDICT_STABLE: "stable", VERDICT_UNSTABLE: "unstable"}
