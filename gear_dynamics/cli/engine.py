@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from gear_dynamics.errors import ConfigError, ModelAtRestError, ModelError
+from gear_dynamics.errors import ConfigError, ModelAtRestError, ModelError, OutputError
 
 SOURCE = "command line"
 DEFAULT_MAX_STEPS = 100_000_000          # a run needing more integration steps is refused up front
@@ -96,6 +96,12 @@ def _validate(args) -> int:
     from gear_dynamics.model.solvers import solver_for
     model = load_model(args.model)
     spec = model.spec
+    try:
+        solver, sample = solver_for(model)     # the delay history and step checks of a default run
+        step = f"dt {solver.dt:.6g}" if solver.name == "rk4" else f"rtol {solver.rtol:g}, atol {solver.atol:g}"
+        solver_line = f"  solver: {solver.name}, {step}, sample period {sample:.6g}"
+    except ModelAtRestError:
+        solver_line = "  solver: the model starts at rest; simulate needs --dt (or a drive speed) to choose a step"
     print(f"model {spec.name} ({spec.units}) from {spec.source}")
     print(f"  {model.n_dof} DOF, {len(model.lines)} mesh lines, {len(spec.bearings)} rolling bearings, "
           f"{len(spec.loads)} loads, {len(spec.drives)} drives, {len(spec.feedback)} feedback terms")
@@ -104,13 +110,7 @@ def _validate(args) -> int:
         ripple = float(np.hypot(k.cos, k.sin).max()) if k.n_harmonics else 0.0
         print(f"  mesh {m.name}: {m.type}, lines {[ln.name for ln in m.lines]}, k0 {k.mean:.4g}, "
               f"1st..{k.n_harmonics} harmonics max {ripple:.4g}, half backlash {m.lines[0].backlash_half:.4g}")
-    try:
-        solver, sample = solver_for(model)     # the delay history and step checks of a default run
-    except ModelAtRestError:
-        print("  solver: the model starts at rest; simulate needs --dt (or a drive speed) to choose a step")
-        return 0
-    step = f"dt {solver.dt:.6g}" if solver.name == "rk4" else f"rtol {solver.rtol:g}, atol {solver.atol:g}"
-    print(f"  solver: {solver.name}, {step}, sample period {sample:.6g}")
+    print(solver_line)
     return 0
 
 
@@ -149,7 +149,7 @@ def _output_targets(args, spec):
     if args.plot:
         target = Path(args.plot)
         if target.suffix.lower() not in PLOT_SUFFIXES:
-            raise ConfigError(SOURCE, "--plot", args.plot, "a figure file ending in " + ", ".join(PLOT_SUFFIXES))
+            raise OutputError("--plot", args.plot, "expected a figure file ending in " + ", ".join(PLOT_SUFFIXES))
         for m in spec.meshes:
             path = target if len(spec.meshes) == 1 else target.with_name(f"{target.stem}_{m.name}{target.suffix}")
             plots[m.name] = check_writable(path, "--plot")
