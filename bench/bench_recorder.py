@@ -1,0 +1,149 @@
+"""Recorder throughput: published count = recorded count at 1,000 messages/s of 8 kB for 60 s,
+the highest rate with zero loss, and the CPU the recorder used. One run prints the comparison:
+
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=22
+    .venv/bin/python bench/bench_recorder.py                  # 60 s at 1 kHz, then the rate ladder
+    .venv/bin/python bench/bench_recorder.py --duration 10 --ladder 1000 2000
+
+The recorder runs as its own process (``python -m gear_dynamics.nodes.recorder``, the
+shipped defaults: 256 KiB chunks, 0.5 s flush), recording one topic. This process publishes
+``gear_dynamics_msgs/MeshStateBlock`` messages of 8 kB (1000 float64 DTE samples; the other
+arrays empty), RELIABLE, depth 1000, on a fixed schedule (absolute deadlines, so a late
+message does not shift the rest), each carrying its sequence number in
+``first_sample_index``. After the last message is acknowledged the recorder gets SIGINT, and
+the bag is read back with gear_dynamics.io.bag.BagReader: recorded = distinct sequence
+numbers found. CPU = the recorder's user+system time (/proc/PID/stat) over the publishing
+interval, in % of one core.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+TOPIC = "/bench/state"
+SAMPLES = 1000          # 8 bytes each: 8 kB payload
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run(rate: float, duration: float, node, workdir: Path) -> dict:
+    from rclpy.duration import Duration
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag import BagReader
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    bag = workdir / f"bench_{int(rate)}"
+    # a topic per run: a recorder of an earlier run may still look subscribed in the graph cache
+    topic = f"{TOPIC}_{int(rate)}_{int(duration)}"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    log_file = open(workdir / f"recorder_{int(rate)}.log", "w+")
+    rec = subprocess.Popen([sys.executable, "-m", "gear_dynamics.nodes.recorder", "--ros-args",
+                            "-p", f"output:={bag}", "-p", f"topics:={topic}", "-p", "discovery_period:=0.2"],
+                           env=env, cwd=REPO, stdout=log_file, stderr=subprocess.STDOUT, text=True,
+                           start_new_session=True)
+    pub = node.create_publisher(MeshStateBlock, topic, QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                                                  reliability=ReliabilityPolicy.RELIABLE))
+    end = time.monotonic() + 60
+    while pub.get_subscription_count() == 0:
+        if time.monotonic() > end or rec.poll() is not None:
+            log_file.seek(0)
+            raise SystemExit(f"recorder did not subscribe:\n{log_file.read()}")
+        time.sleep(0.05)
+    msg = MeshStateBlock(dte=[0.0] * SAMPLES, mesh_name="bench", sample_period=1e-4)
+    size = len(serialize_message(msg))
+    n_total = int(rate * duration)
+    period = 1.0 / rate
+    cpu0 = cpu_seconds(rec.pid)
+    t0 = time.monotonic()
+    for i in range(n_total):
+        deadline = t0 + i * period
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        msg.first_sample_index = i
+        pub.publish(msg)
+    t_pub = time.monotonic() - t0
+    pub.wait_for_all_acked(Duration(seconds=30))
+    time.sleep(0.5)
+    cpu = cpu_seconds(rec.pid) - cpu0
+    wall = time.monotonic() - t0
+    os.killpg(rec.pid, signal.SIGINT)
+    rec.wait(60)
+    node.destroy_publisher(pub)
+    from rclpy.serialization import deserialize_message
+    seen = set()
+    reader = BagReader(bag)
+    for m in reader.messages([topic]):
+        seen.add(deserialize_message(m.data, MeshStateBlock).first_sample_index)
+    if reader.damage:
+        print(f"damaged bag: {reader.damage}", file=sys.stderr)
+    log_file.seek(0)
+    log = log_file.read()
+    log_file.close()
+    if "Traceback" in log or rec.returncode != 0:
+        print(f"recorder exited with {rec.returncode}:\n{log}", file=sys.stderr)
+    bag_bytes = sum(f.stat().st_size for f in bag.glob("*.mcap"))
+    shutil.rmtree(bag, ignore_errors=True)
+    return {"rate": rate, "duration": duration, "published": n_total, "recorded": len(seen),
+            "lost": n_total - len(seen), "achieved_rate": n_total / t_pub, "cpu_percent": 100.0 * cpu / wall,
+            "msg_bytes": size, "mb_per_s": size * n_total / t_pub / 1e6, "bag_mb": bag_bytes / 1e6}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rate", type=float, default=1000.0, help="main run: messages per second")
+    ap.add_argument("--duration", type=float, default=60.0, help="main run: seconds of publishing")
+    ap.add_argument("--ladder", type=float, nargs="*", default=[2000.0, 3000.0, 4000.0, 6000.0],
+                    help="rates tried after the main run, each for --ladder-duration s")
+    ap.add_argument("--ladder-duration", type=float, default=10.0)
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import rclpy
+    rclpy.init()
+    node = rclpy.create_node("bench_recorder_publisher")
+    work = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
+    rows = []
+    try:
+        rows.append(run(args.rate, args.duration, node, work))
+        for r in args.ladder:
+            rows.append(run(r, args.ladder_duration, node, work))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        shutil.rmtree(work, ignore_errors=True)
+    print(f"recorder benchmark ({os.cpu_count()} cores; MeshStateBlock of {rows[0]['msg_bytes']} bytes, "
+          "RELIABLE depth 1000, one topic)")
+    print(f"{'target/s':>9} {'achieved/s':>10} {'s':>5} {'published':>10} {'recorded':>9} {'lost':>6} "
+          f"{'MB/s':>6} {'recorder CPU %':>15}")
+    for r in rows:
+        print(f"{r['rate']:9.0f} {r['achieved_rate']:10.1f} {r['duration']:5.0f} {r['published']:10d} "
+              f"{r['recorded']:9d} {r['lost']:6d} {r['mb_per_s']:6.2f} {r['cpu_percent']:15.1f}")
+    main_run = rows[0]
+    ok = main_run["lost"] == 0
+    print(f"main run: {main_run['rate']:.0f} msg/s x {main_run['duration']:.0f} s: published {main_run['published']}"
+          f" = recorded {main_run['recorded']}: {'MET (zero loss)' if ok else 'NOT MET'}")
+    lossless = [r for r in rows if r["lost"] == 0]
+    best = max(lossless, key=lambda r: r["achieved_rate"]) if lossless else None
+    if best:
+        print(f"highest rate with zero loss: {best['achieved_rate']:.0f} msg/s ({best['mb_per_s']:.1f} MB/s), "
+              f"recorder CPU {best['cpu_percent']:.0f} % of one core")
+    else:
+        print("no rate without loss")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
