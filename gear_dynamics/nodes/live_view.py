@@ -194,7 +194,7 @@ class LiveView(Node):
         self._lock = threading.Lock()              # SDK threads vs. the executor thread
         self._topics: dict[str, _Topic] = {}       # topic -> channel (+ subscription)
         self._by_channel: dict[int, str] = {}      # channel id -> topic
-        self._clients: dict[int, ClientStats] = {}
+        self._ws_clients: dict[int, ClientStats] = {}
         self._connected: set[str] = set()          # addresses the SDK registered
         self._overflows: dict[str, ClientStats] = {}
         self._skipped: dict[str, str] = {}         # topic -> why it is not offered
@@ -272,10 +272,10 @@ class LiveView(Node):
 
     def on_client_subscription(self, client_id: int, channel_id: int, subscribed: bool) -> None:
         with self._lock:
-            c = self._clients.setdefault(client_id, ClientStats())
+            c = self._ws_clients.setdefault(client_id, ClientStats())
             (c.channels.add if subscribed else c.channels.discard)(channel_id)
             if not c.channels:
-                del self._clients[client_id]
+                del self._ws_clients[client_id]
         self._wake.trigger()
 
     def on_sdk_event(self, event: str, address: str) -> None:
@@ -300,7 +300,7 @@ class LiveView(Node):
         """Subscribe in ROS to exactly the channels some client subscribes to."""
         from rclpy.event_handler import SubscriptionEventCallbacks
         with self._lock:
-            watched = {self._by_channel[ch] for c in self._clients.values() for ch in c.channels
+            watched = {self._by_channel[ch] for c in self._ws_clients.values() for ch in c.channels
                        if ch in self._by_channel}
             todo = [(t, s) for t, s in self._topics.items() if (t in watched) != (s.subscription is not None)]
         for topic, st in todo:
@@ -318,7 +318,7 @@ class LiveView(Node):
     def _forwarder(self, st: _Topic):
         log = st.channel.log
         channel_id = st.channel.id()
-        clients = self._clients
+        clients = self._ws_clients
 
         def forward(data: bytes) -> None:
             # the hot path: serialized bytes in, the same bytes out, stamped with the receive time
@@ -345,11 +345,11 @@ class LiveView(Node):
             forwarded = sum(s.forwarded for s in self._topics.values())
             lost_ros = sum(s.lost_in_ros for s in self._topics.values())
             connected = sorted(self._connected)
-            offered = sum(c.offered for c in self._clients.values())
+            offered = sum(c.offered for c in self._ws_clients.values())
             overflows = sum(o.overflows for o in self._overflows.values())
             behind = sorted(a for a, o in self._overflows.items() if now - o.last_overflow < OVERFLOW_RECENT_S)
             skipped = dict(self._skipped)
-            subscribing = len(self._clients)
+            subscribing = len(self._ws_clients)
         values = dict(url=f"ws://{HOST}:{self.port}", clients=len(connected), client_addresses=" ".join(connected),
                       subscribing_clients=subscribing, channels=n_channels, ros_subscriptions=n_subs,
                       messages_forwarded=forwarded, messages_offered_to_clients=offered,

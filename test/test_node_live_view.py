@@ -1,0 +1,383 @@
+"""live_view: the suite's topics reach a Foxglove WebSocket client, decodable from the advertised schema alone.
+
+The node runs as its own process; this test process publishes real MeshStateBlock and
+MeshAnalysis messages over rclpy and talks to the node's server as a Foxglove client
+would (the ``websockets`` library, subprotocol ``foxglove.sdk.v1``, ws-protocol JSON
+control messages and binary message-data frames). Payloads are decoded with
+``mcap_ros2`` from the schema text the server advertised, not from the installed
+message classes, and compared with what was published.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import struct
+import time
+
+import numpy as np
+import pytest
+from ros_processes import NodeProcess
+
+from gear_dynamics.nodes import live_view, topics
+
+SUBPROTOCOL = live_view.SUBPROTOCOL
+OP_MESSAGE_DATA = 0x01          # ws-protocol binary opcode: u8 op, u32 subscription id, u64 log time ns, payload
+
+
+# ------------------------------------------------------------------ plain functions (no ROS)
+
+def test_topic_selection_patterns():
+    inc, exc = ["/gear/*", "/rig/drive"], ["/gear/damping_cmd"]
+    assert live_view.selected("/gear/state", inc, exc)
+    assert live_view.selected("/rig/drive", inc, exc)
+    assert not live_view.selected("/gear/damping_cmd", inc, exc)
+    assert not live_view.selected("/rig/can/rx", inc, exc)
+    assert live_view.selected("/rosout", ["*"], ["/parameter_events"])
+    assert not live_view.selected("/parameter_events", ["*"], ["/parameter_events"])
+
+
+def test_wanted_channels_need_one_type_and_a_publisher():
+    graph = [("/gear/state", ["gear_dynamics_msgs/msg/MeshStateBlock"]),
+             ("/gear/analysis", ["gear_dynamics_msgs/msg/MeshAnalysis"]),
+             ("/odd", ["std_msgs/msg/String", "std_msgs/msg/Int32"]),
+             ("/parameter_events", ["rcl_interfaces/msg/ParameterEvent"])]
+    pubs = {"/gear/state": 1, "/gear/analysis": 0, "/odd": 2, "/parameter_events": 3}
+    got = live_view.wanted_channels(graph, ["*"], ["/parameter_events"], pubs.__getitem__)
+    assert got == {"/gear/state": "gear_dynamics_msgs/msg/MeshStateBlock"}
+
+
+def test_channel_changes_add_remove_and_retype():
+    current = {"/a": "p/msg/A", "/b": "p/msg/B", "/c": "p/msg/C"}
+    wanted = {"/a": "p/msg/A", "/c": "p/msg/C2", "/d": "p/msg/D"}
+    add, remove = live_view.channel_changes(current, wanted)
+    assert remove == ["/b", "/c"]
+    assert add == {"/c": "p/msg/C2", "/d": "p/msg/D"}
+    assert live_view.channel_changes(wanted, wanted) == ({}, [])
+
+
+def test_sdk_log_lines_accounted():
+    assert live_view.sdk_event("Registered client 127.0.0.1:5000") == ("connected", "127.0.0.1:5000")
+    assert live_view.sdk_event("Unregistered client 127.0.0.1:5000") == ("disconnected", "127.0.0.1:5000")
+    assert live_view.sdk_event("outbox for client 127.0.0.1:5000 full") == ("overflow", "127.0.0.1:5000")
+    assert live_view.sdk_event("Started server on 127.0.0.1:8765") is None
+
+
+def test_subscription_qos_follows_best_effort_publishers():
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    rel, be = ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT
+    assert live_view.subscription_qos([rel, rel], 10).reliability == rel
+    q = live_view.subscription_qos([rel, be], 10)
+    assert q.reliability == be and q.durability == DurabilityPolicy.VOLATILE and q.depth == 10
+
+
+# ------------------------------------------------------------------ helpers
+
+def served_port(proc: NodeProcess, timeout: float = 30.0) -> int:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = re.search(r"serving on ws://127\.0\.0\.1:(\d+)", proc.log())
+        if m:
+            return int(m.group(1))
+        time.sleep(0.05)
+    raise AssertionError(f"live_view did not log its port:\n{proc.log()}")
+
+
+def state_block(k: int, n: int, rng):
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    m = MeshStateBlock()
+    m.header.stamp.sec, m.header.stamp.nanosec = 1000 + k, 250_000_000
+    m.sample_period = 1e-4
+    m.first_sample_index = k * n
+    m.source = MeshStateBlock.SOURCE_SIMULATOR
+    m.model_name, m.mesh_name = "gear_pair", "mesh"
+    for f in ("dte", "dte_rate", "mesh_force", "pinion_speed", "gear_speed", "mesh_phase"):
+        setattr(m, f, rng.standard_normal(n))
+    m.contact_state = rng.integers(-1, 2, n).astype(np.int8).tolist()
+    return m
+
+
+def analysis(k: int, rng):
+    from gear_dynamics_msgs.msg import MeshAnalysis
+    m = MeshAnalysis()
+    m.header.stamp.sec = 2000 + k
+    m.sample_count = 1000 + k
+    m.model_name, m.mesh_name = "gear_pair", "mesh"
+    m.dte_rms = float(rng.random())
+    m.dominant_orders = [26.0, 52.0]
+    m.dominant_amplitudes = rng.random(2).tolist()
+    m.dominant_frequencies = [130.0, 260.0]
+    m.contact_regime = MeshAnalysis.REGIME_SINGLE_SIDED
+    m.verdict = MeshAnalysis.VERDICT_STABLE
+    m.verdict_reason = f"period-1, no impact #{k}"
+    return m
+
+
+class Client:
+    """A Foxglove ws-protocol client over ``websockets`` (what the Foxglove app does, minus the UI)."""
+
+    def __init__(self, ws):
+        self.ws = ws
+        self.channels: dict[str, dict] = {}       # topic -> advertised channel
+        self.unadvertised: set[int] = set()
+        self.subscriptions: dict[int, str] = {}   # subscription id -> topic
+        self.decoders: dict[str, object] = {}
+        self.server_info = None
+
+    @classmethod
+    async def connect(cls, port: int):
+        import websockets
+        ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None,
+                                      ping_interval=None)
+        return cls(ws)
+
+    def handle(self, frame):
+        """Book one frame; returns (topic, log_time_ns, payload bytes) for message data, else None."""
+        if isinstance(frame, str):
+            msg = json.loads(frame)
+            if msg["op"] == "serverInfo":
+                self.server_info = msg
+            elif msg["op"] == "advertise":
+                for ch in msg["channels"]:
+                    self.channels[ch["topic"]] = ch
+            elif msg["op"] == "unadvertise":
+                self.unadvertised.update(msg["channelIds"])
+                for t in [t for t, ch in self.channels.items() if ch["id"] in msg["channelIds"]]:
+                    del self.channels[t]
+            return None
+        assert frame[0] == OP_MESSAGE_DATA, frame[:1]
+        sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
+        return self.subscriptions[sub_id], log_time, bytes(frame[13:])
+
+    def decode(self, topic: str, payload: bytes):
+        return self.decoders[topic](payload)
+
+    async def recv(self, timeout: float):
+        try:
+            return self.handle(await asyncio.wait_for(self.ws.recv(), timeout))
+        except TimeoutError:
+            return None
+
+    async def wait_channels(self, wanted, timeout: float = 30.0):
+        end = time.monotonic() + timeout
+        while not set(wanted) <= set(self.channels):
+            assert time.monotonic() < end, f"channels advertised: {sorted(self.channels)}, wanted {wanted}"
+            await self.recv(0.2)
+
+    async def subscribe(self, topic_names):
+        from mcap_ros2._dynamic import generate_dynamic
+        subs = []
+        for t in topic_names:
+            ch = self.channels[t]
+            # decoder built from the advertised schema text only
+            self.decoders[t] = generate_dynamic(ch["schemaName"], ch["schema"])[ch["schemaName"]]
+            sid = len(self.subscriptions) + 1
+            self.subscriptions[sid] = t
+            subs.append({"id": sid, "channelId": ch["id"]})
+        await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+
+def live_view_status(diag_msg):
+    for st in diag_msg.status:
+        if st.name.startswith("live_view"):
+            return st, {kv.key: kv.value for kv in st.values}
+    return None, None
+
+
+# ------------------------------------------------------------------ end to end
+
+def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
+    from gear_dynamics.io.ros_schema import message_definition
+    from gear_dynamics_msgs.msg import MeshAnalysis, MeshStateBlock
+    rng = np.random.default_rng(11)
+    pub_state = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
+    pub_analysis = ros_node.create_publisher(MeshAnalysis, topics.ANALYSIS, topics.qos())
+    published_state, published_analysis = {}, {}
+
+    async def session(port):
+        c = await Client.connect(port)
+        try:
+            await c.wait_channels([topics.STATE, topics.ANALYSIS, topics.DIAGNOSTICS])
+            assert c.server_info["op"] == "serverInfo"
+            for t, typ in ((topics.STATE, "gear_dynamics_msgs/msg/MeshStateBlock"),
+                           (topics.ANALYSIS, "gear_dynamics_msgs/msg/MeshAnalysis"),
+                           (topics.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray")):
+                ch = c.channels[t]
+                assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", typ)
+                assert ch["schema"] == message_definition(typ)      # what the recorder writes into MCAP
+            assert "/parameter_events" not in c.channels            # excluded by default
+            await c.subscribe([topics.STATE, topics.ANALYSIS, topics.DIAGNOSTICS])
+            got = {topics.STATE: [], topics.ANALYSIS: [], topics.DIAGNOSTICS: []}
+            k, end, next_pub, forwarding = 0, time.monotonic() + 40.0, 0.0, False
+            while time.monotonic() < end:
+                if time.monotonic() >= next_pub:        # 20 Hz, each message distinct
+                    s, a = state_block(k, 400, rng), analysis(k, rng)
+                    published_state[s.first_sample_index], published_analysis[a.sample_count] = s, a
+                    pub_state.publish(s)
+                    pub_analysis.publish(a)
+                    k, next_pub = k + 1, time.monotonic() + 0.05
+                r = await c.recv(0.02)
+                if r is None:
+                    continue
+                topic, log_time, payload = r
+                got[topic].append((log_time, c.decode(topic, payload)))
+                if topic == topics.DIAGNOSTICS:
+                    _, values = live_view_status(got[topic][-1][1])
+                    forwarding = forwarding or bool(values and int(values["messages_forwarded"]) > 0)
+                if len(got[topics.STATE]) >= 8 and len(got[topics.ANALYSIS]) >= 8 and forwarding:
+                    return got
+            raise AssertionError(f"received {[(t, len(v)) for t, v in got.items()]} in 40 s")
+        finally:
+            await c.ws.close()
+
+    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2}) as lv:
+        lv.wait_ready()
+        try:
+            got = asyncio.run(session(served_port(lv)))
+        except Exception as err:
+            raise AssertionError(f"live_view log:\n{lv.log()}") from err
+
+    fields = ("dte", "dte_rate", "mesh_force", "pinion_speed", "gear_speed", "mesh_phase")
+    for log_time, d in got[topics.STATE]:
+        sent = published_state[d.first_sample_index]
+        assert abs(log_time / 1e9 - time.time()) < 120            # stamped with the receive (wall) time
+        assert (d.header.stamp.sec, d.header.stamp.nanosec) == (sent.header.stamp.sec, 250_000_000)
+        assert (d.model_name, d.mesh_name, d.sample_period, d.source) == ("gear_pair", "mesh", 1e-4, 3)
+        for f in fields:      # forwarded bytes untouched: bit-identical floats
+            np.testing.assert_array_equal(np.asarray(getattr(d, f)), np.asarray(getattr(sent, f)), err_msg=f)
+        np.testing.assert_array_equal(np.asarray(d.contact_state, dtype=np.int8),
+                                      np.asarray(sent.contact_state, dtype=np.int8))
+    for _, d in got[topics.ANALYSIS]:
+        sent = published_analysis[d.sample_count]
+        assert d.verdict_reason == sent.verdict_reason and d.dte_rms == sent.dte_rms
+        assert list(d.dominant_amplitudes) == list(sent.dominant_amplitudes)
+        assert list(d.dominant_orders) == [26.0, 52.0]
+        assert (d.contact_regime, d.verdict) == (MeshAnalysis.REGIME_SINGLE_SIDED, MeshAnalysis.VERDICT_STABLE)
+    # the node's own diagnostics, read through the live view itself
+    statuses = [live_view_status(d) for _, d in got[topics.DIAGNOSTICS]]
+    st, values = [s for s in statuses if s[1] and int(s[1]["messages_forwarded"]) > 0][-1]
+    assert int(values["clients"]) == 1 and int(values["subscribing_clients"]) == 1
+    assert int(values["channels"]) >= 3 and int(values["ros_subscriptions"]) == 3
+    assert values["outbox_overflow_reports"] == "0" and values["clients_behind"] == ""
+
+
+def test_channels_follow_the_graph(ros_node):
+    """A topic that appears is advertised; when its last publisher goes it is unadvertised."""
+    from std_msgs.msg import String
+
+    async def session(port):
+        c = await Client.connect(port)
+        try:
+            await c.wait_channels([topics.DIAGNOSTICS])
+            assert "/live_view_test/appears" not in c.channels
+            pub = ros_node.create_publisher(String, "/live_view_test/appears", 10)
+            await c.wait_channels(["/live_view_test/appears"])
+            ch = c.channels["/live_view_test/appears"]
+            assert ch["schemaName"] == "std_msgs/msg/String" and ch["schema"].rstrip().endswith("\nstring data")
+            ros_node.destroy_publisher(pub)
+            end = time.monotonic() + 30.0
+            while ch["id"] not in c.unadvertised:
+                assert time.monotonic() < end, "channel not unadvertised after its publisher left"
+                await c.recv(0.2)
+            assert "/live_view_test/appears" not in c.channels
+        finally:
+            await c.ws.close()
+
+    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2,
+                                          "topics": ["/live_view_test/*", "/diagnostics"]}) as lv:
+        lv.wait_ready()
+        asyncio.run(session(served_port(lv)))
+
+
+def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node):
+    """A client that never reads gets its outbox overflowed (WARN, named in diagnostics); a reading client and
+    the publisher are unaffected: every block still arrives, in order, at the reading client."""
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    rng = np.random.default_rng(5)
+    pub = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
+    n_blocks, n_samples, rate_hz = 300, 2000, 100.0     # 300 x ~110 kB: far more than the stalled sockets hold
+    blocks = [state_block(k, n_samples, rng) for k in range(n_blocks)]
+    probe = state_block(0, 10, rng)
+    probe.mesh_name = "probe"
+
+    async def session(port):
+        reader, stalled = await Client.connect(port), await Client.connect(port)
+        try:
+            for c in (reader, stalled):
+                await c.wait_channels([topics.STATE, topics.DIAGNOSTICS])
+            await stalled.subscribe([topics.STATE])
+            await reader.subscribe([topics.STATE, topics.DIAGNOSTICS])
+            frames = []                                # (topic, payload) at the reader, decoded afterwards
+            end = time.monotonic() + 30.0
+            while not any(t == topics.STATE for t, _ in frames):   # until the node's ROS subscription matched
+                assert time.monotonic() < end, "no block forwarded"
+                pub.publish(probe)
+                t_end = time.monotonic() + 0.2
+                while time.monotonic() < t_end:
+                    r = await reader.recv(0.05)
+                    if r:
+                        frames.append((r[0], r[2]))
+            stalled.ws.transport.pause_reading()       # from here on the stalled client reads nothing
+            publish_s, t_next = [], time.monotonic()
+            for b in blocks:
+                t0 = time.perf_counter()
+                pub.publish(b)
+                publish_s.append(time.perf_counter() - t0)
+                t_next += 1.0 / rate_hz
+                while (left := t_next - time.monotonic()) > 0:
+                    r = await reader.recv(left)
+                    if r:
+                        frames.append((r[0], r[2]))
+            warn, end = None, time.monotonic() + 30.0
+            n_state = lambda: sum(1 for t, _ in frames if t == topics.STATE)   # noqa: E731
+            while time.monotonic() < end and (n_state() < n_blocks + 1 or warn is None):
+                r = await reader.recv(0.2)
+                if r is None:
+                    continue
+                frames.append((r[0], r[2]))
+                if r[0] == topics.DIAGNOSTICS:
+                    st, values = live_view_status(reader.decode(*frames[-1]))
+                    if values and values["clients_behind"]:
+                        warn = (st, values)
+            seen = [d.first_sample_index for d in (reader.decode(t, p) for t, p in frames if t == topics.STATE)
+                    if d.mesh_name != "probe"]
+            return seen, warn, publish_s
+        finally:
+            for c in (reader, stalled):
+                c.ws.transport.abort()
+
+    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2, "client_queue_depth": 64,
+                                          "topics": ["/gear/state", "/diagnostics"]}) as lv:
+        lv.wait_ready()
+        seen, warn, publish_s = asyncio.run(session(served_port(lv)))
+
+    assert seen == [k * n_samples for k in range(n_blocks)], f"reader got {len(seen)} of {n_blocks} blocks"
+    assert warn is not None, "stalled client never reported in diagnostics"
+    st, values = warn
+    assert st.level == 1 and "behind" in st.message     # WARN
+    assert int(values["outbox_overflow_reports"]) >= 1 and values["clients_behind"].startswith("127.0.0.1:")
+    assert int(values["clients"]) == 2
+    assert int(values["messages_offered_to_clients"]) >= 2 * n_blocks
+    # publish() returned promptly throughout (a blocking live view would stall it); generous for 2 shared cores
+    assert np.percentile(publish_s, 99) < 0.05, np.percentile(publish_s, [50, 99, 100])
+
+
+@pytest.mark.parametrize("params, key", [({"port": 70000}, "port"), ({"client_queue_depth": 0}, "client_queue_depth"),
+                                         ({"discovery_period": 0.0}, "discovery_period")])
+def test_bad_parameter_is_one_line_exit_2(params, key):
+    with NodeProcess("live_view", params=params) as lv:
+        assert lv.proc.wait(60) == 2
+        assert f"parameter {key}" in lv.log() and "expected" in lv.log()
+
+
+def test_port_in_use_is_one_line_exit_2():
+    import socket
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen()
+    try:
+        with NodeProcess("live_view", params={"port": s.getsockname()[1]}) as lv:
+            assert lv.proc.wait(60) == 2
+            assert "parameter port" in lv.log() and "free on 127.0.0.1" in lv.log()
+    finally:
+        s.close()
