@@ -121,18 +121,31 @@ class SweepResult:
 
 # -- one point -------------------------------------------------------------------------------------------
 
-def _start_state(sim, spec, carried):
-    """A fresh state, or the carried one adopted by this point's Simulator with this model's drive inputs."""
+def _start_state(sim, spec, carried, w_new):
+    """A fresh state, or the carried one adopted by this point's Simulator with this model's drive inputs.
+
+    A time-periodic mesh (phase = w t) would see its excitation phase jump by (w_new - w_old) t
+    when w changes under a carried state; the clock is moved instead, t -> t w_old / w_new, so the
+    phase runs on continuously, as it does when a rig changes speed (the delay history moves with it).
+    """
     if carried is None:
         return sim.initial_state()
-    state = sim.adopt(carried)
+    old, w_old = carried
+    state = sim.adopt(old)
     state.drive[:] = [d.value for d in spec.drives]
+    if all(m.phase_dof is None for m in spec.meshes) and w_old > 0 and w_new != w_old:
+        shift = state.t * (w_old / w_new - 1.0)
+        state.t += shift
+        state.hmeta[0] += shift
     return state
 
 
 def simulate_point(data: dict, source: str, settings: SweepSettings, value: float, carried=None,
                    keep_dte: bool = False):
-    """Integrate one sweep point; returns (PointResult without direction/index, final SimState)."""
+    """Integrate one sweep point; returns (PointResult without direction/index, (final SimState, w)).
+
+    ``carried``: the (state, mesh frequency) a previous point returned, or None for a fresh start.
+    """
     from gear_dynamics.model import RK4, Simulator
     from gear_dynamics.model.timing import mesh_frequency
 
@@ -141,7 +154,7 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
     model = compiled_with(data, source, values)
     spec = model.spec
     mesh = settings.mesh or spec.meshes[0].name
-    y = model.initial_state() if carried is None else carried.y
+    y = model.initial_state() if carried is None else carried[0].y
     drives = np.array([d.value for d in spec.drives], dtype=float)
     w = mesh_frequency(model, y, drives, mesh)
     if not (w > 0 and math.isfinite(w)):
@@ -150,7 +163,7 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
     period = 2 * math.pi / w
     dt = period / settings.steps_per_period
     rec = Simulator(model, RK4(dt), sample_period=dt)
-    state = _start_state(rec, spec, carried)
+    state = _start_state(rec, spec, carried, w)
     if settings.transient_periods > 0:
         # samples once per mesh period only: the transient is dropped
         skip = Simulator(model, RK4(dt), sample_period=period)
@@ -170,7 +183,7 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
                          int(win.poincare_period), float(win.zero_one_test_k), float(win.largest_lyapunov_exponent),
                          int(win.contact_regime), int(win.verdict), win.verdict_reason,
                          ms.dte.copy() if keep_dte else None)
-    return result, state
+    return result, (state, w)
 
 
 # -- chains and tasks ------------------------------------------------------------------------------------

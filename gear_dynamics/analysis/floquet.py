@@ -1,0 +1,177 @@
+"""Flow maps of periodically excited models and the Floquet multipliers of their periodic orbits.
+
+A periodic orbit of period n T of a T-periodic system is a fixed point of the flow
+map ``x -> phi_{nT}(x)``; its stability follows from the monodromy matrix
+``M = d phi_{nT} / d x`` (the Floquet multipliers are M's eigenvalues; the orbit is
+stable when all lie inside the unit circle).
+
+The monodromy here is a central finite difference of the flow map,
+``M[:, j] = (phi(x + h_j e_j) - phi(x - h_j e_j)) / (2 h_j)`` with
+``h_j = rel_step * scale_j`` (``scale_j`` the coordinate's size on the orbit): it
+needs nothing from the engine but its flow, and it stays valid through the
+backlash and bearing switching because both neighbours are integrated by the same
+fixed-step solver (the error is O(h^2) away from a grazing contact; at a grazing
+orbit the flow is not differentiable and no method gives a monodromy).
+
+``ModelFlow`` is the flow map of an engine model whose excitation is periodic in
+time (meshes with ``phase: {frequency: w}``): its period is the mesh period
+2 pi / w, integrated with RK4 at ``steps_per_period`` steps from t = 0, so the
+section is the mesh phase 0. Angle-driven meshes (phase = teeth x pinion angle)
+make the system autonomous with a growing angle; their orbits need a section in
+the mesh phase, which this module does not provide (refused with a clear error).
+``ODEFlow`` is the same map for a plain vector field (numpy RK4), for test
+problems outside the engine (Duffing).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gear_dynamics.analysis.model_path import compiled_with
+from gear_dynamics.errors import ConfigError
+
+
+class ModelFlow:
+    """x -> phi_{nT}(x; p) of an engine model, x the DOF positions, velocities and integral DTEs."""
+
+    def __init__(self, data: dict, source: str, parameter: str | None = None, *, steps_per_period: int = 128,
+                 period_multiple: int = 1, overrides: dict | None = None):
+        self.data, self.source, self.parameter = data, source, parameter
+        self.steps_per_period = int(steps_per_period)
+        self.period_multiple = int(period_multiple)
+        self.overrides = dict(overrides or {})
+        self._cache: dict = {}
+        model = self._model(None)
+        self.dimension = model.energy_offset
+        self.state_names = model.state_names[:self.dimension]
+
+    def _model(self, p):
+        key = None if p is None else float(p)
+        if key in self._cache:
+            return self._cache[key][0]
+        values = dict(self.overrides)
+        if key is not None:
+            if self.parameter is None:
+                raise ValueError("this flow has no parameter")
+            values[self.parameter] = key
+        model = compiled_with(self.data, self.source, values)
+        spec = model.spec
+        angle = [m.name for m in spec.meshes if m.phase_dof is not None]
+        if angle:
+            raise ConfigError(self.source, f"meshes[{angle[0]}].phase", "angle-driven",
+                              "a time-periodic mesh (phase: {frequency: w}) for shooting; "
+                              "angle-driven meshes make the system autonomous")
+        if any(f.enabled and (f.displacement_gain or f.velocity_gain) for f in spec.feedback):
+            raise ConfigError(self.source, "feedback", [f.name for f in spec.feedback],
+                              "no enabled delayed feedback (a delay makes the state a history, not a vector)")
+        w = max(m.phase_frequency for m in spec.meshes)
+        if not w > 0:
+            raise ConfigError(self.source, "meshes[0].phase.frequency", w, "> 0")
+        self._cache = {k: v for k, v in list(self._cache.items())[-8:]}
+        from gear_dynamics.model import RK4, Simulator
+        period = 2 * math.pi / w
+        dt = period / self.steps_per_period
+        duration = self.period_multiple * period
+        sim = Simulator(model, RK4(dt), sample_period=duration)
+        self._cache[key] = (model, sim, period)
+        return model
+
+    def period(self, p=None) -> float:
+        """The mesh period T (the flow map integrates period_multiple x T)."""
+        self._model(p)
+        return self._cache[None if p is None else float(p)][2]
+
+    def initial(self, p=None) -> np.ndarray:
+        return self._model(p).initial_state()[:self.dimension].copy()
+
+    def __call__(self, x: np.ndarray, p=None) -> np.ndarray:
+        self._model(p)
+        _, sim, period = self._cache[None if p is None else float(p)]
+        state = sim.initial_state(t0=0.0)
+        state.y[:self.dimension] = x
+        state.y[self.dimension:] = 0.0
+        sim.advance(state, self.period_multiple * period)
+        return state.y[:self.dimension].copy()
+
+    def orbit(self, x: np.ndarray, p=None, samples_per_period: int = 64) -> np.ndarray:
+        """States (samples, dimension) over one flow-map time from x, on the flow's own RK4 grid."""
+        from gear_dynamics.model import RK4, Simulator
+        model = self._model(p)
+        period = self._cache[None if p is None else float(p)][2]
+        dt = period / self.steps_per_period
+        every = max(1, self.steps_per_period // samples_per_period)
+        sim = Simulator(model, RK4(dt), sample_period=dt * every)
+        state = sim.initial_state(t0=0.0)
+        state.y[:self.dimension] = x
+        state.y[self.dimension:] = 0.0
+        return sim.advance(state, self.period_multiple * period).states[:, :self.dimension]
+
+
+class ODEFlow:
+    """x -> phi_{nT}(x; p) of dx/dt = f(t, x, p) with period(p), classical RK4 at fixed steps."""
+
+    def __init__(self, f, period, dimension: int, *, steps_per_period: int = 256, period_multiple: int = 1):
+        self.f, self._period, self.dimension = f, period, int(dimension)
+        self.steps_per_period, self.period_multiple = int(steps_per_period), int(period_multiple)
+
+    def period(self, p=None) -> float:
+        return float(self._period(p))
+
+    def _run(self, x, p, every):
+        T = self.period(p)
+        n = self.steps_per_period * self.period_multiple
+        h = T / self.steps_per_period
+        y = np.array(x, dtype=float)
+        f = self.f
+        out = [y]
+        for i in range(n):
+            t = i * h
+            k1 = f(t, y, p)
+            k2 = f(t + h / 2, y + h / 2 * k1, p)
+            k3 = f(t + h / 2, y + h / 2 * k2, p)
+            k4 = f(t + h, y + h * k3, p)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if every and (i + 1) % every == 0:
+                out.append(y)
+        return y, out
+
+    def __call__(self, x: np.ndarray, p=None) -> np.ndarray:
+        return self._run(x, p, 0)[0]
+
+    def orbit(self, x: np.ndarray, p=None, samples_per_period: int = 64) -> np.ndarray:
+        """States (samples, dimension) over one flow-map time from x."""
+        return np.array(self._run(x, p, max(1, self.steps_per_period // samples_per_period))[1])
+
+
+def monodromy(flow, x: np.ndarray, p=None, scale: np.ndarray | None = None, rel_step: float = 1e-6) -> np.ndarray:
+    """d phi / d x at x by central differences, step rel_step x scale per coordinate."""
+    x = np.asarray(x, dtype=float)
+    scale = _scale(x) if scale is None else np.asarray(scale, dtype=float)
+    m = len(x)
+    M = np.empty((m, m))
+    for j in range(m):
+        h = rel_step * scale[j]
+        e = np.zeros(m)
+        e[j] = h
+        M[:, j] = (flow(x + e, p) - flow(x - e, p)) / (2 * h)
+    return M
+
+
+def multipliers(M: np.ndarray) -> np.ndarray:
+    """Floquet multipliers (eigenvalues of the monodromy), largest modulus first."""
+    mu = np.linalg.eigvals(M)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def _scale(x):
+    s = np.abs(x).astype(float)
+    if not s.size or not s.max() > 0:
+        return np.ones(s.shape)
+    floor = float(s.max()) * 1e-3
+    return np.maximum(s, floor)
+
+
+def floquet_exponent(mu_max: complex, period: float) -> float:
+    """ln|mu| / T: the largest Lyapunov exponent of the orbit, per time unit."""
+    return math.log(abs(mu_max)) / period
