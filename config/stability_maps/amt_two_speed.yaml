@@ -5,7 +5,7 @@ stability_map:
   mesh: first
   quantity: pinion_speed
   unit: rad/s
-  generated_by: gear-dynamics stability-map amt_two_speed --speeds-rpm 1000:12000:111 --mesh first --output config/stability_maps/amt_two_speed.yaml --discard 0.5 --window 0.5
+  generated_by: gear-dynamics stability-map amt_two_speed --speeds-rpm 1000:12000:111 --mesh first --output config/stability_maps/amt_two_speed.yaml --drive motor --discard 0.5 --window 0.5 --steps-per-mesh-period 64 --max-dt 1e-05
   bands:
   - {low: 104.719755, high: 141.371669, low_rpm: 1000.0, high_rpm: 1350.0, regime: NI, verdict: stable, period: 17, note: 'period-17, no impact'}
   - {low: 141.371669, high: 151.843645, low_rpm: 1350.0, high_rpm: 1450.0, regime: NI, verdict: stable, period: 51, note: 'period-51, no impact'}
@@ -19,8 +19,8 @@ stability_map:
   - {low: 329.867229, high: 340.339204, low_rpm: 3150.0, high_rpm: 3250.0, regime: SSI, verdict: stable, period: 0, note: 'not periodic (quasi-periodic or transient), impacts: SSI (separated 0.3 %, back side 0.0 %)'}
   - {low: 340.339204, high: 392.699082, low_rpm: 3250.0, high_rpm: 3750.0, regime: NI, verdict: stable, period: 0, note: 'not periodic (quasi-periodic or transient), no impact'}
   - {low: 392.699082, high: 434.586984, low_rpm: 3750.0, high_rpm: 4150.0, regime: SSI, verdict: stable, period: 0, note: 'not periodic (quasi-periodic or transient), impacts: SSI (separated 4.5 %, back side 0.0 %)'}
-  - {low: 434.586984, high: 445.058959, low_rpm: 4150.0, high_rpm: 4250.0, regime: DSI, verdict: unstable, period: 0, note: 'chaotic: 0-1 K 0.88, Lyapunov +243 1/s; DSI (separated 50.8 %, back side 0.1 %)'}
-  - {low: 445.058959, high: 507.890812, low_rpm: 4250.0, high_rpm: 4850.0, regime: SSI, verdict: unstable, period: 0, note: 'chaotic: 0-1 K 0.94, Lyapunov +94.2 1/s; SSI (separated 51.8 %, back side 0.0 %)'}
+  - {low: 434.586984, high: 445.058959, low_rpm: 4150.0, high_rpm: 4250.0, regime: DSI, verdict: unstable, period: 0, note: 'chaotic: 0-1 K 0.90, Lyapunov +268 1/s; DSI (separated 50.8 %, back side 0.1 %)'}
+  - {low: 445.058959, high: 507.890812, low_rpm: 4250.0, high_rpm: 4850.0, regime: SSI, verdict: unstable, period: 0, note: 'chaotic: 0-1 K 0.95, Lyapunov +97 1/s; SSI (separated 51.8 %, back side 0.0 %)'}
   - {low: 507.890812, high: 602.138592, low_rpm: 4850.0, high_rpm: 5750.0, regime: SSI, verdict: stable, period: 17, note: 'period-17, impacts: SSI (separated 36.1 %, back side 0.0 %)'}
   - {low: 602.138592, high: 706.858347, low_rpm: 5750.0, high_rpm: 6750.0, regime: NI, verdict: stable, period: 17, note: 'period-17, no impact'}
   - {low: 706.858347, high: 717.330323, low_rpm: 6750.0, high_rpm: 6850.0, regime: NI, verdict: stable, period: 34, note: 'period-34, no impact'}

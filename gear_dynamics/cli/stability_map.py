@@ -113,11 +113,8 @@ def _run(args) -> int:
 
 
 def _argv_of(args) -> list[str]:
-    """The command's arguments as given (defaults that were not changed left out)."""
-    out = [args.model, "--speeds-rpm", args.speeds_rpm, "--mesh", args.mesh, "--output", args.output]
-    defaults = {"drive": "motor", "discard": 0.1, "window": 0.3, "steps_per_mesh_period": 64, "max_dt": 1e-5}
-    for key, default in defaults.items():
-        value = getattr(args, key)
-        if value != default:
-            out += [f"--{key.replace('_', '-')}", str(value)]
-    return out
+    """The command's arguments, every option spelled out, so the line reproduces the map even if a
+    default changes later."""
+    return [args.model, "--speeds-rpm", args.speeds_rpm, "--mesh", args.mesh, "--output", args.output,
+            "--drive", args.drive, "--discard", f"{args.discard:g}", "--window", f"{args.window:g}",
+            "--steps-per-mesh-period", str(args.steps_per_mesh_period), "--max-dt", f"{args.max_dt:g}"]

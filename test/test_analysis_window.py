@@ -1,0 +1,188 @@
+"""Window statistics against numpy, the contact regime, the sliding sample window, and
+analyze_window's verdicts on engine runs with known behaviour."""
+import math
+
+import numpy as np
+import pytest
+from test_analysis_order_poincare import gear_pair_run
+
+from gear_dynamics.analysis.contact_regime import (
+    BACK_SIDE_FRACTION_MIN,
+    REGIME_DOUBLE_SIDED,
+    REGIME_NO_IMPACT,
+    REGIME_SINGLE_SIDED,
+    REGIME_UNKNOWN,
+    SEPARATED_FRACTION_MIN,
+    contact_regime,
+)
+from gear_dynamics.analysis.sample_window import FIELDS, SampleWindow
+from gear_dynamics.analysis.statistics import infer_pinion_teeth, speed_trend, window_statistics
+from gear_dynamics.analysis.window_analysis import (
+    SEVERITY_ERROR,
+    SEVERITY_OK,
+    SEVERITY_WARN,
+    VERDICT_STABLE,
+    VERDICT_UNKNOWN,
+    VERDICT_UNSTABLE,
+    analyze_window,
+)
+
+
+def synthetic(n=5000, dt=2e-5, teeth=17, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * dt
+    speed = 600.0 + 40.0 * t + rng.normal(0, 0.1, n)
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
+    dte = 1e-5 + 2e-6 * np.sin(teeth * theta) + rng.normal(0, 1e-7, n)
+    force = 2e3 + 300 * np.cos(teeth * theta)
+    return dte, force, speed, teeth * theta, dt
+
+
+def test_window_statistics_equal_numpy():
+    dte, force, speed, phase, dt = synthetic()
+    st = window_statistics(dte, force, speed, phase, dt)
+    assert st.dte_mean == np.mean(dte)
+    assert st.dte_rms == pytest.approx(np.std(dte), rel=1e-12)
+    assert st.dte_peak_to_peak == np.max(dte) - np.min(dte)
+    assert st.mesh_force_mean == np.mean(force)
+    assert st.mesh_force_rms == pytest.approx(np.std(force), rel=1e-12)
+    assert st.mesh_force_max == np.max(force)
+    assert st.pinion_speed_mean == np.mean(speed)
+    # mean mesh frequency = teeth x mean pinion speed / 2 pi (the MeshAnalysis definition); the
+    # phase advance over the window gives it for the trapezoid-integrated angle exactly
+    assert st.mesh_frequency == pytest.approx(17 * np.mean(speed) / (2 * math.pi), rel=1e-4)
+    assert st.pinion_teeth == 17.0
+
+
+def test_teeth_are_not_invented_without_a_pinion_speed():
+    dte, force, speed, phase, dt = synthetic()
+    assert math.isnan(infer_pinion_teeth(phase, np.full(len(phase), np.nan), dt))
+    st = window_statistics(dte, force, np.full(len(phase), np.nan), phase, dt)
+    assert math.isnan(st.pinion_speed_mean) and math.isnan(st.pinion_teeth)
+    with pytest.raises(ValueError, match="equal length"):
+        window_statistics(dte, force[:-1], speed, phase, dt)
+
+
+def test_speed_trend_is_the_least_squares_line():
+    dt = 1e-3
+    t = np.arange(500) * dt
+    w = 100.0 + 25.0 * t + 0.3 * np.sin(2 * math.pi * 50 * t)
+    end, rate = speed_trend(w, dt)
+    slope, icpt = np.polyfit(t, w, 1)
+    assert rate == pytest.approx(slope) and end == pytest.approx(icpt + slope * t[-1])
+    assert rate == pytest.approx(25.0, rel=0.02)
+
+
+def test_contact_regime_from_fractions():
+    n = 10000
+    c = np.ones(n, np.int8)
+    assert contact_regime(c).regime == REGIME_NO_IMPACT
+    c[:int(n * SEPARATED_FRACTION_MIN)] = 0            # at the threshold: a graze, still no impact
+    assert contact_regime(c).regime == REGIME_NO_IMPACT
+    c[:3000] = 0
+    r = contact_regime(c)
+    assert (r.regime, r.separated_fraction, r.back_side_fraction) == (REGIME_SINGLE_SIDED, 0.3, 0.0)
+    c[:int(n * BACK_SIDE_FRACTION_MIN) + 1] = -1
+    r = contact_regime(c)
+    assert r.regime == REGIME_DOUBLE_SIDED and r.name == "DSI" and r.impacts
+    assert r.separated_fraction + r.back_side_fraction + r.drive_side_fraction == pytest.approx(1.0)
+    assert contact_regime(np.zeros(0, np.int8)).regime == REGIME_UNKNOWN
+
+
+# ------------------------------------------------------------------------------------ sample window
+
+def block(first, n, value=0.0):
+    return {f: (np.full(n, 1, np.int8) if f == "contact_state" else np.arange(first, first + n, dtype=float) + value)
+            for f in FIELDS}
+
+
+def test_sample_window_keeps_the_newest_samples_and_counts_hops():
+    w = SampleWindow(window=100, hop=30)
+    dt = 1e-3
+    for k in range(10):
+        assert w.push(20 * k, 20 * k * 1_000_000, dt, block(20 * k, 20)) is None
+        if k == 4:
+            assert w.full() and w.hop_due()
+            got = w.take()
+            assert got.first_index == 0 and np.array_equal(got.arrays["dte"], np.arange(100.0))
+            assert not w.hop_due()
+    got = w.take()
+    assert len(got) == 100 and got.first_index == 100
+    assert np.array_equal(got.arrays["mesh_phase"], np.arange(100.0, 200.0))
+    assert got.stamp_ns == 100 * 1_000_000
+
+
+def test_sample_window_restarts_at_a_gap_and_counts_the_dropped_samples():
+    w = SampleWindow(window=50, hop=10)
+    w.push(0, 0, 1e-3, block(0, 40))
+    assert w.push(45, 45_000_000, 1e-3, block(45, 40)) == "gap"
+    assert (w.gaps, w.dropped_samples, len(w)) == (1, 5, 40)
+    assert not w.full()
+    assert w.push(85, 85_000_000, 1e-3, block(85, 20)) is None
+    got = w.take()
+    assert got.first_index == 55 and np.array_equal(got.arrays["dte"], np.arange(55.0, 105.0))
+    assert w.push(10, 0, 1e-3, block(10, 5)) == "overlap"
+    assert w.push(15, 0, 2e-3, block(15, 5)) == "sample period"
+    assert w.restarts == 3 and w.gaps == 1
+
+
+def test_sample_window_wraps_its_buffer_many_times():
+    w = SampleWindow(window=1000, hop=1000)
+    rng = np.random.default_rng(3)
+    first = 0
+    for _ in range(400):
+        n = int(rng.integers(50, 400))
+        w.push(first, 0, 1e-4, block(first, n))
+        first += n
+    got = w.take()
+    assert np.array_equal(got.arrays["dte"], np.arange(first - 1000, first, dtype=float))
+
+
+# ------------------------------------------------------------------------------- analyze_window
+
+def analyse(ms, dt, **kw):
+    return analyze_window(ms.dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt, **kw)
+
+
+def test_period_1_single_sided_impacts_warn():
+    """gear_pair at its default point: period-1, the teeth separate 30 % of the time (docs/models/gear_pair.md)."""
+    ms, dt = gear_pair_run(1.0, 0.05, periods=100)
+    a = analyse(ms, dt)
+    assert (a.verdict, a.severity, a.poincare_period, a.contact_regime) == \
+        (VERDICT_STABLE, SEVERITY_WARN, 1, REGIME_SINGLE_SIDED)
+    assert a.separated_fraction == pytest.approx(np.mean(ms.contact == 0))
+    assert "period-1" in a.verdict_reason and "SSI" in a.verdict_reason
+    assert a.dominant_orders[0] == pytest.approx(1.0, abs=1e-6)      # generic mesh: orders per mesh cycle
+    assert math.isnan(a.zero_one_test_k) and math.isnan(a.largest_lyapunov_exponent)   # not needed
+    b = analyse(ms, dt, chaos_indicators_always=True)
+    assert b.zero_one_test_k == 0.0 and b.verdict == a.verdict
+
+
+def test_no_impact_is_ok():
+    ms, dt = gear_pair_run(1.6, 0.05, periods=100)
+    a = analyse(ms, dt)
+    assert (a.verdict, a.severity, a.contact_regime) == (VERDICT_STABLE, SEVERITY_OK, REGIME_NO_IMPACT)
+    assert a.verdict_reason == "period-1, no impact"
+
+
+def test_chaos_is_an_error():
+    """gear_pair at w = 0.8, fa = 0.2: no period in 64 forcing periods of the scan; the 0-1 test says
+    chaos and the section's Lyapunov exponent is positive."""
+    ms, dt = gear_pair_run(0.8, 0.2, periods=400)
+    a = analyse(ms, dt)
+    assert a.poincare_period == 0
+    assert a.zero_one_test_k > 0.8 and a.largest_lyapunov_exponent > 0
+    assert (a.verdict, a.severity) == (VERDICT_UNSTABLE, SEVERITY_ERROR)
+    assert a.verdict_reason.startswith("chaotic")
+
+
+def test_too_short_or_broken_windows_are_unknown():
+    ms, dt = gear_pair_run(1.0, 0.05, periods=8)
+    a = analyse(ms, dt)
+    assert a.verdict == VERDICT_UNKNOWN and "mesh cycles" in a.verdict_reason
+    dte = ms.dte.copy()
+    dte[5] = np.nan
+    b = analyze_window(dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt)
+    assert b.verdict == VERDICT_UNKNOWN and math.isnan(b.dte_mean)
+    with pytest.raises(ValueError, match="differ in length"):
+        analyze_window(ms.dte[:-1], ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt)
