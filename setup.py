@@ -17,6 +17,7 @@ CONSOLE_SCRIPTS = [
     'recorder = gear_dynamics.nodes.recorder:main',
     'player = gear_dynamics.nodes.player:main',
     'mesh_analyzer = gear_dynamics.nodes.mesh_analyzer:main',
+    'live_view = gear_dynamics.nodes.live_view:main',
 ]
 
 
