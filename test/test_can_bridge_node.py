@@ -109,10 +109,14 @@ def junk(rig: FakeRig):
 
 def test_fuzz_over_the_real_bridge_process(tmp_path, ros_node, ros_executor):
     db = RigDatabase()
-    lis = Listener(ros_node)
+    lis = Listener(ros_node, raw=False)
     link = tmp_path / "fuzz.pty"
     with SlcanAdapter(link) as adapter, NodeProcess("can_bridge", params={"channel": str(link)}) as bridge:
         bridge.wait_ready()
+        # DDS discovery first: a VOLATILE topic drops what is published before the subscriber matches
+        assert spin_until(ros_executor, lambda: ros_node.count_publishers("/rig/drive") > 0
+                          and lis.last_diag("can_bridge") is not None, 20)
+        spin_until(ros_executor, lambda: False, 0.3)
         rig = FakeRig(adapter, db, junk=junk).start()
         try:
             spin_until(ros_executor, lambda: False, 3.0)
@@ -141,17 +145,16 @@ def test_fuzz_over_the_real_bridge_process(tmp_path, ros_node, ros_executor):
         assert ref.rejected[cause] > 10, cause
     assert diag["frame_errors"] == "0"
     # every valid drive frame came through, in order, finite and equal to what was sent
-    assert len(lis.drive) == len(expected_drive) == int(diag["drive_published"])
-    for i, (got, exp) in enumerate(zip(lis.drive, expected_drive)):
-        assert math.isfinite(got.motor_speed) and math.isfinite(got.motor_torque)
-        assert got.motor_speed == pytest.approx(exp.motor_speed, abs=1e-9)
-        # brake torque: NaN (not available) only before the first brake status, as the reference says
-        assert math.isfinite(got.brake_torque) or (i == 0 and math.isnan(exp.brake_torque))
+    assert int(diag["drive_published"]) == len(expected_drive), (diag, ref.drive_without_brake)
+    assert len(lis.drive) == len(expected_drive)
+    for got, exp in zip(lis.drive, expected_drive):
+        assert math.isfinite(got.motor_speed) and math.isfinite(got.motor_torque) and math.isfinite(got.brake_torque)
+        assert (got.motor_speed, got.brake_torque) == pytest.approx((exp.motor_speed, exp.brake_torque), abs=1e-9)
 
 
 def test_pty_closed_under_the_bridge_and_reopened(tmp_path, ros_node, ros_executor):
     db = RigDatabase()
-    lis = Listener(ros_node)
+    lis = Listener(ros_node, raw=False)
     link = tmp_path / "lost.pty"
     params = {"channel": str(link), "reopen_initial_s": 0.05, "reopen_max_s": 0.4}
     adapter = SlcanAdapter(link)

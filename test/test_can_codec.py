@@ -172,13 +172,18 @@ def test_stale_or_non_operational_heartbeat_rejects_status_frames(db):
     assert dec.rejected[Rejection.STALE_HEARTBEAT] == 2
 
 
-def test_monitor_drive_samples_brake_nan_until_known_and_staleness(db):
+def test_monitor_drive_samples_need_a_brake_status_and_go_stale(db):
+    loose = RigMonitor(db, heartbeat_timeout=0.5, require_brake=False)
     mon = RigMonitor(db, heartbeat_timeout=0.5)
     enc = FrameEncoder(db)
     assert mon.drive_stale(0.0) == "no drive heartbeat yet"
     for s in ("DriveMotor", "Brake"):
-        mon.feed(enc.heartbeat(s, timestamp=0.0))
-    s = mon.feed(enc.encode("DriveMotorStatus", {"MotorSpeed": 6000.0, "MotorTorque": 9.7}, 0.01))
+        f = enc.heartbeat(s, timestamp=0.0)
+        mon.feed(f)
+        loose.feed(f)
+    f = enc.encode("DriveMotorStatus", {"MotorSpeed": 6000.0, "MotorTorque": 9.7}, 0.01)
+    assert mon.feed(f) is None and mon.drive_without_brake == 1     # no brake status known yet
+    s = loose.feed(f)
     assert s.motor_speed == pytest.approx(6000 * RPM) and s.motor_torque == pytest.approx(9.7)
     assert math.isnan(s.brake_torque)        # DriveState: a value not available is NaN, never 0
     mon.feed(enc.encode("BrakeStatus", {"BrakeTorque": 27.3, "BrakeMode": 1}, 0.02))
@@ -187,6 +192,8 @@ def test_monitor_drive_samples_brake_nan_until_known_and_staleness(db):
     assert mon.drive_stale(0.1) is None
     assert mon.drive_stale(0.6).startswith("drive heartbeat stale")
     mon.feed(enc.heartbeat("DriveMotor", timestamp=0.59))
+    mon.feed(enc.heartbeat("Brake", timestamp=0.59))
+    mon.feed(enc.encode("BrakeStatus", {"BrakeTorque": 27.3, "BrakeMode": 1}, 0.59))
     assert mon.drive_stale(0.6).startswith("drive status stale")     # heartbeat alone is not enough
     assert mon.feed(enc.encode("DriveMotorStatus", {"MotorSpeed": 10.0, "MotorTorque": 0.0}, 0.595)) is not None
     assert mon.drive_stale(0.6) is None

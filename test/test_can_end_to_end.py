@@ -44,15 +44,17 @@ def stamp(msg) -> float:
 
 
 class Listener:
-    def __init__(self, node):
+    def __init__(self, node, raw=True):
         from diagnostic_msgs.msg import DiagnosticArray
 
         from gear_dynamics.nodes import topics
         from gear_dynamics_msgs.msg import CanFrame, DampingCommand, DriveState
         self.drive, self.rx, self.tx, self.diag = [], [], [], {}
-        node.create_subscription(DriveState, topics.DRIVE, self.drive.append, topics.qos())
-        node.create_subscription(CanFrame, topics.CAN_RX, self.rx.append, topics.qos(500))
-        node.create_subscription(CanFrame, topics.CAN_TX, self.tx.append, topics.qos(500))
+        # deep queues: this test process spins slower than the bridge publishes on a loaded machine
+        node.create_subscription(DriveState, topics.DRIVE, self.drive.append, topics.qos(2000))
+        if raw:
+            node.create_subscription(CanFrame, topics.CAN_RX, self.rx.append, topics.qos(5000))
+            node.create_subscription(CanFrame, topics.CAN_TX, self.tx.append, topics.qos(5000))
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, 50)
         self.cmd_pub = node.create_publisher(DampingCommand, topics.DAMPING_CMD, topics.qos())
 
@@ -94,14 +96,17 @@ def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_execu
     db = RigDatabase()
     link = tmp_path / "rig.pty"
     lis = Listener(ros_node)
-    with NodeProcess("rig_simulator", params=sim_params(link)) as sim:
-        t0 = profile_start(sim)
-        with NodeProcess("can_bridge", params={"channel": str(link), "command_timeout": 60.0}) as bridge:
-            bridge.wait_ready()
+    # the bridge first (it retries until the pty exists), as the launcher may start them in any order
+    bridge_params = {"channel": str(link), "command_timeout": 60.0, "reopen_initial_s": 0.02, "reopen_max_s": 0.1}
+    with NodeProcess("can_bridge", params=bridge_params) as bridge:
+        bridge.wait_ready()
+        with NodeProcess("rig_simulator", params=sim_params(link)) as sim:
+            t0 = profile_start(sim)
             assert spin_until(ros_executor, lambda: len(lis.drive) > 20, 30), bridge.log()
             sent = []
             k = 0
-            t_end = t0 + START_HOLD + RAMP + 0.5            # through the ramp into the top hold
+            # through the ramp into the top hold
+            t_end = max(t0 + START_HOLD + RAMP + 0.5, time.time() + 1.5)
             while time.time() < t_end:
                 if k % 5 == 0:                              # a block every ~100 ms
                     value = 100.0 + 1.5 * k
@@ -168,10 +173,13 @@ def test_silent_drive_heartbeat_stops_drive_and_reports_stale(tmp_path, ros_node
     link = tmp_path / "rig.pty"
     lis = Listener(ros_node)
     stop_at = 2.5
-    with NodeProcess("rig_simulator", params=sim_params(link, drive_heartbeat_stop_s=stop_at)) as sim:
-        t0 = profile_start(sim)
-        with NodeProcess("can_bridge", params={"channel": str(link), "heartbeat_timeout": 0.3}) as bridge:
-            bridge.wait_ready()
+    # the bridge first: it retries until the simulator's pty exists, so the drive's 2.5 s of
+    # heartbeat are not spent on the bridge's start-up
+    bridge_params = {"channel": str(link), "heartbeat_timeout": 0.3, "reopen_initial_s": 0.02, "reopen_max_s": 0.1}
+    with NodeProcess("can_bridge", params=bridge_params) as bridge:
+        bridge.wait_ready()
+        with NodeProcess("rig_simulator", params=sim_params(link, drive_heartbeat_stop_s=stop_at)) as sim:
+            t0 = profile_start(sim)
             assert spin_until(ros_executor, lambda: len(lis.drive) > 10, 30), bridge.log()
 
             def stale():

@@ -11,6 +11,7 @@ each cause and every drive sample that must still come through, and checks them 
 import math
 import random
 
+import numpy as np
 import pytest
 
 from gear_dynamics.io.can_codec import (
@@ -86,9 +87,8 @@ def generate(seed=7):
                 emit(f, Rejection.BAD_COUNTER)
             elif t - last_drive_hb > TIMEOUT:
                 emit(f, Rejection.STALE_HEARTBEAT)
-            elif emit(f):
-                fresh = brake_torque is not None and t - brake_time <= TIMEOUT
-                drive_expect.append((rpm * RPM, torque, brake_torque if fresh else math.nan))
+            elif emit(f) and brake_torque is not None and t - brake_time <= TIMEOUT:
+                drive_expect.append((rpm * RPM, torque, brake_torque))     # no sample without a brake status
             last[0x100] = f
             bt = rng.randrange(-32000, 32001) * 0.1
             f = enc.encode("BrakeStatus", {"BrakeTorque": bt, "BrakeMode": rng.randrange(4)}, t)
@@ -184,8 +184,7 @@ def test_fuzzed_frames_never_escape_counted_by_cause_and_valid_ones_decoded(fuzz
         if s is not None:
             samples.append(s)
             assert math.isfinite(s.motor_speed) and math.isfinite(s.motor_torque)
-            # brake torque: finite once a brake status is known (before that NaN = not available)
-            assert math.isfinite(s.brake_torque) or mon.brake is None
+            assert math.isfinite(s.brake_torque)
     # every cause occurred, and each exactly as often as injected
     for cause in Rejection:
         assert mon.rejected[cause] > 0, cause
@@ -193,9 +192,8 @@ def test_fuzzed_frames_never_escape_counted_by_cause_and_valid_ones_decoded(fuzz
     # every valid drive frame between the junk came through with its values
     got = [(s.motor_speed, s.motor_torque, s.brake_torque) for s in samples]
     assert len(got) == len(drive_expect)
-    for g, e in zip(got, drive_expect):
-        assert g == pytest.approx(e, abs=1e-9, nan_ok=True)
-    assert sum(math.isnan(s.brake_torque) for s in samples) == 1      # only the very first, before any brake frame
+    assert np.array(got) == pytest.approx(np.array(drive_expect), abs=1e-9)
+    assert mon.drive_without_brake == 1          # the very first drive frame, before any brake frame
     assert len(samples) > 3000
     # the monitor's state stays finite too
     assert math.isfinite(mon.drive.speed) and math.isfinite(mon.brake.torque)

@@ -366,16 +366,25 @@ class RigMonitor:
     """The bridge's view of the rig: decodes frames, keeps the latest brake status, and turns
     each accepted drive-status frame into a :class:`DriveSample`.
 
+    ``require_brake`` (default): a drive frame makes a sample only while a brake status at most
+    ``heartbeat_timeout`` old is known, so no sample carries a NaN (consumers such as gear_model
+    refuse a DriveState with one); the drive frames meanwhile are counted in
+    ``drive_without_brake``. Without it the sample's brake torque is NaN then (DriveState's
+    convention for "not available").
+
     ``drive_stale(now)`` says why the drive cannot be trusted (no fresh heartbeat, or no
     accepted status frame for ``heartbeat_timeout``), or None when it is live.
     """
 
-    def __init__(self, db: RigDatabase, heartbeat_timeout: float = 0.5, max_counter_step: int = 3):
+    def __init__(self, db: RigDatabase, heartbeat_timeout: float = 0.5, max_counter_step: int = 3,
+                 require_brake: bool = True):
         self.decoder = FrameDecoder(db, heartbeat_timeout, max_counter_step)
         self.heartbeat_timeout = float(heartbeat_timeout)
+        self.require_brake = bool(require_brake)
         self.brake: BrakeStatus | None = None
         self.drive: DriveStatus | None = None
         self.commands: DampingFrame | None = None
+        self.drive_without_brake = 0
 
     @property
     def rejected(self) -> dict:
@@ -386,9 +395,11 @@ class RigMonitor:
         if isinstance(out, DriveStatus):
             self.drive = out
             brake = self.brake
-            bt = brake.torque if brake is not None and out.timestamp - brake.timestamp <= self.heartbeat_timeout \
-                else math.nan
-            return DriveSample(out.timestamp, out.speed, out.torque, bt)
+            fresh = brake is not None and out.timestamp - brake.timestamp <= self.heartbeat_timeout
+            if not fresh and self.require_brake:
+                self.drive_without_brake += 1
+                return None
+            return DriveSample(out.timestamp, out.speed, out.torque, brake.torque if fresh else math.nan)
         if isinstance(out, BrakeStatus):
             self.brake = out
         elif isinstance(out, DampingFrame):

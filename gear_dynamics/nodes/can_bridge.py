@@ -52,6 +52,8 @@ PARAMS = [
     Param("heartbeat_timeout", 0.5, "the drive is stale when its heartbeat or its status frames are older "
           "than this; status frames then are rejected (stale_heartbeat) and /rig/drive stops", "s",
           low=0.01, high=60.0),
+    Param("require_brake", True, "publish /rig/drive only while a fresh brake status is known (false: brake_torque "
+          "NaN meanwhile, which gear_model refuses)"),
     Param("max_counter_step", 3, "largest accepted rolling-counter step (frames lost in between + 1)",
           low=1, high=15),
     Param("command_timeout", 0.5, "no /gear/damping_cmd block for this long: one disabled command frame "
@@ -119,7 +121,8 @@ class CanBridge(Node):
         from gear_dynamics_msgs.msg import CanFrame, DampingCommand, DriveState
         self.p = declare_parameters(self, PARAMS)
         self.db = RigDatabase(self.p["dbc_path"] or None)
-        self.monitor = RigMonitor(self.db, self.p["heartbeat_timeout"], self.p["max_counter_step"])
+        self.monitor = RigMonitor(self.db, self.p["heartbeat_timeout"], self.p["max_counter_step"],
+                                  self.p["require_brake"])
         self.encoder = FrameEncoder(self.db)
         self.gate = CommandGate(self.db.cycle_time("DampingCommand"))
         self._CanFrame, self._DriveState = CanFrame, DriveState
@@ -332,7 +335,8 @@ class CanBridge(Node):
         values = {f"rejected_{r.value}": n for r, n in self.monitor.rejected.items()}
         values.update(bus_state=self.bus_state, bus_error=self.bus_error, channel=self.channel,
                       rx_frames=self.rx_frames, tx_frames=self.tx_frames, tx_dropped=self.tx_dropped,
-                      drive_published=self.drive_published, commands_received=self.gate.received,
+                      drive_published=self.drive_published,
+                      drive_without_brake=self.monitor.drive_without_brake, commands_received=self.gate.received,
                       commands_sent=self.commands_sent, commands_coalesced=self.gate.coalesced,
                       commands_clipped=self.commands_clipped, commands_empty=self.commands_empty,
                       reopen_count=self.reopen_count, frame_errors=self.frame_errors,
