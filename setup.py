@@ -18,6 +18,8 @@ CONSOLE_SCRIPTS = [
     'player = gear_dynamics.nodes.player:main',
     'mesh_analyzer = gear_dynamics.nodes.mesh_analyzer:main',
     'live_view = gear_dynamics.nodes.live_view:main',
+    'can_bridge = gear_dynamics.nodes.can_bridge:main',
+    'rig_simulator = gear_dynamics.nodes.rig_simulator:main',
 ]
 
 
