@@ -33,7 +33,10 @@ every root with Re >= 0 then has |Im l| < w_band, inside what the discretisation
 Rigid-body modes: motions q_r with K q_r = 0 (the free rotation of a torque-driven gear train)
 that the line cannot see (c.q_r = 0) and that no damper resists (C q_r = 0) keep their double
 root at 0 whatever the feedback: they are projected out (coordinates M-orthogonal to them) and
-reported as excluded. A rigid mode the line or a damper does see stays in the equations.
+reported as excluded. One that a damper resists (an idling gear free in its backlash, whose mesh
+damping still acts) keeps one root at exactly 0 (Delta(0) q_r = (K - g_d c c^T) q_r = 0) and one
+damped root: the root nearest 0 is dropped for each, the damped one stays. A rigid mode the line
+sees stays in the equations in full.
 """
 from __future__ import annotations
 
@@ -45,8 +48,8 @@ from scipy import linalg
 
 from gear_dynamics.model.linearize import LinearModel
 
-BAND_GAIN = 0.5          # loop-gain bound that certifies "no root with Re >= 0" beyond the band
-NODES_PER_RADIAN = 0.8   # Chebyshev nodes per radian of w_band T (resolves e^{i w theta} over [-T, 0])
+BAND_GAIN = 0.9          # loop-gain bound that certifies "no root with Re >= 0" beyond the band
+NODES_PER_RADIAN = 0.55  # Chebyshev nodes per radian of w_band T (resolves e^{i w theta} over [-T, 0])
 MIN_NODES = 12
 MAX_NODES = 2500
 NEWTON_TOL = 1e-12
@@ -69,7 +72,7 @@ class StabilityPrediction:
     open_loop_rightmost: complex    # the rightmost eigenvalue without feedback
     band: float                     # rad/s: every root with Re >= 0 has |Im| below it (see module doc)
     nodes: tuple[int, int]          # Chebyshev nodes of the displacement and velocity histories
-    rigid_modes_excluded: int       # zero-root pairs projected out
+    rigid_modes_excluded: int       # rigid modes whose roots at 0 are excluded (projected out or dropped)
     unrefined: int = 0              # discretised roots Newton did not converge from (kept as discretised)
     resolved: bool = True           # the nodes resolve the whole band (False: MAX_NODES capped them)
     delay_independent: bool = False  # loop-gain bound < 1 on the whole imaginary axis: stable for EVERY delay
@@ -93,24 +96,28 @@ class _Loop:
     C: np.ndarray
     K: np.ndarray
     c: np.ndarray
-    rigid: int
+    rigid: int          # rigid-mode root pairs projected out
+    fixed_zero: int = 0  # rigid modes kept (a damper sees them): each leaves one root at exactly 0
 
 
 def _reduce(lin: LinearModel, c: np.ndarray) -> _Loop:
     """Project out the rigid-body modes the feedback cannot move (see module doc)."""
     N = lin.rigid_modes()
+    fixed = 0
     if N.shape[1]:
         scale_c = float(np.linalg.norm(c)) * float(np.max(np.linalg.norm(N, axis=0)))
         scale_C = float(np.linalg.norm(lin.C)) * float(np.max(np.linalg.norm(N, axis=0)))
         blind = [j for j in range(N.shape[1]) if abs(c @ N[:, j]) <= 1e-9 * scale_c
                  and np.linalg.norm(lin.C @ N[:, j]) <= 1e-9 * max(scale_C, 1e-300)]
+        # seen by a damper but not by the line: l = 0 stays a root (Delta(0) N = (K - g_d c c^T) N = 0)
+        fixed = sum(1 for j in range(N.shape[1]) if abs(c @ N[:, j]) <= 1e-9 * scale_c) - len(blind)
         N = N[:, blind]
     r = N.shape[1]
     if r == 0:
-        return _Loop(lin.M, lin.C, lin.K, c, 0)
+        return _Loop(lin.M, lin.C, lin.K, c, 0, fixed)
     # T: a basis of {q : N^T M q = 0}, the complement that carries every elastic motion
     T = linalg.null_space(N.T @ lin.M)
-    return _Loop(T.T @ lin.M @ T, T.T @ lin.C @ T, T.T @ lin.K @ T, T.T @ c, r)
+    return _Loop(T.T @ lin.M @ T, T.T @ lin.C @ T, T.T @ lin.K @ T, T.T @ c, r, fixed)
 
 
 def _transfer(loop: _Loop, lam: complex) -> complex:
@@ -218,6 +225,16 @@ def _newton(loop: _Loop, s: LoopSetting, lam: complex, iters: int = 40):
     return lam, False
 
 
+def _drop_fixed_zeros(mu: np.ndarray, loop: _Loop, w_open: np.ndarray) -> np.ndarray:
+    """Without the roots at 0 of rigid modes a damper sees (module doc): the ones nearest 0."""
+    if not loop.fixed_zero:
+        return mu
+    elastic = w_open[w_open > 1e-6 * float(w_open.max())]
+    tol = 1e-6 * (float(elastic.min()) if elastic.size else 1.0)
+    near0 = [i for i in np.argsort(np.abs(mu))[:loop.fixed_zero] if abs(mu[i]) < tol]
+    return np.delete(mu, near0)
+
+
 def characteristic_matrix(lin: LinearModel, c: np.ndarray, setting: LoopSetting, lam: complex) -> np.ndarray:
     """Delta(l) of the full (unreduced) linear model, for checks: l^2 M + l C + K - c c^T h(l)."""
     h = setting.displacement_gain * np.exp(-lam * setting.displacement_delay) \
@@ -241,7 +258,8 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     loop = _reduce(lin, c)
     w_open = np.sqrt(np.clip(linalg.eigh(loop.K, loop.M, eigvals_only=True), 0.0, None))
     w_top = float(w_open.max()) if w_open.size else 1.0
-    open_loop = linalg.eigvals(_generator(loop, LoopSetting(0.0, 0.0, 0.0, 0.0), (0, 0)))
+    open_loop = _drop_fixed_zeros(linalg.eigvals(_generator(loop, LoopSetting(0.0, 0.0, 0.0, 0.0), (0, 0))),
+                                  loop, w_open)
     ol = complex(open_loop[np.argmax(open_loop.real)]) if open_loop.size else complex(-math.inf)
     # the band also covers the open-loop rightmost mode, so the reported rightmost root is resolved
     band = max(_band(loop, setting, w_top), 1.2 * abs(ol.imag))
@@ -254,12 +272,12 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     # sup of the bound over Re l >= 0 is on the imaginary axis (a sum of moduli of functions analytic
     # there is subharmonic; it vanishes at infinity): below 1 there, no root can cross for ANY delay
     grid = np.geomspace(1e-4 * w_top, 20.0 * w_top, 4000)
-    independent = bool(max(_gain_bound(loop, setting, 1j * w) for w in np.concatenate([[0.0], grid])) < 0.99)
+    independent = bool(max(_gain_bound(loop, setting, 1j * w) for w in grid) < 0.99)
     G = _generator(loop, setting, nodes)
     mu = linalg.eigvals(G)
     # candidates: the rightmost discretised eigenvalues inside the resolved band
     mu = mu[(mu.imag >= -1e-9 * max(1.0, band)) & (np.abs(mu.imag) <= 1.05 * band)]
-    mu = mu[np.argsort(-mu.real)][:n_refine]
+    mu = _drop_fixed_zeros(mu[np.argsort(-mu.real)], loop, w_open)[:n_refine]
     roots, unrefined = [], 0
     t_max = max(setting.displacement_delay, setting.velocity_delay)
     for m in mu:
@@ -279,4 +297,92 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     return StabilityPrediction(stable=stable, resolved=resolved, delay_independent=independent,
                                rightmost=rightmost, roots=roots,
                                open_loop_rightmost=complex(ol.real, abs(ol.imag)), band=band, nodes=tuple(nodes),
-                               rigid_modes_excluded=loop.rigid, unrefined=unrefined, setting=setting)
+                               rigid_modes_excluded=loop.rigid + loop.fixed_zero, unrefined=unrefined, setting=setting)
+
+
+# ----------------------------------------------------------------------------- a model's loop
+def operating_point(model, settle: float, steps_per_mesh_period: int = 64, max_step: float = 2e-5,
+                    drive: dict | None = None):
+    """(state, contact) of the model after ``settle`` s from its initial conditions (the drives at
+    their values): where it runs. ``contact`` {(mesh, line index): bool}: the line touched a flank in
+    more than half the samples of the run's second half (a rattling pair is judged by where it
+    mostly is, not by the last instant)."""
+    from gear_dynamics.model import RK4, Simulator
+    from gear_dynamics.model.kernel import OUT_CONTACT
+    from gear_dynamics.model.timing import step_for_mesh
+    dt = min(max_step, step_for_mesh(model, steps_per_mesh_period))
+    dt = settle / math.ceil(settle / dt)          # settle: a whole number of steps
+    sim = Simulator(model, RK4(dt=dt), sample_period=dt)
+    st = sim.initial_state(drive=drive) if drive else sim.initial_state()
+    block = sim.advance(st, settle, drive=drive)
+    tail = block.lines[len(block) // 2:, :, OUT_CONTACT]
+    contact, per_mesh = {}, {}
+    for li in model.lines:
+        j = per_mesh.get(li.mesh, 0)
+        per_mesh[li.mesh] = j + 1
+        contact[(li.mesh, j)] = bool(np.mean(tail[:, li.index] != 0) > 0.5)
+    return st.y.copy(), contact
+
+
+def torque_arm(model, mesh: str, line: int | str = 0) -> float:
+    """|coefficient| of the mesh's pinion spin DOF in the line: a force u along the line is a
+    torque (arm x u) on the pinion shaft (the pinion's base radius, projected for a helical line)."""
+    spec = model.spec
+    m = spec.mesh(mesh)
+    dof = m.pinion_dof or m.phase_dof
+    if dof is None:
+        raise ValueError(f"mesh {mesh!r} has no pinion spin DOF: a command in torque has no arm")
+    lin_all = model.arrays
+    li = model.line_index(mesh, line)
+    j = spec.dof_index(dof)
+    arm = sum(lin_all.term_coef[t, 0] for t in range(lin_all.line_t0[li], lin_all.line_t1[li])
+              if lin_all.term_dof[t] == j)
+    if arm == 0:
+        raise ValueError(f"mesh {mesh!r} line {line!r} does not involve the pinion spin {dof}")
+    return abs(float(arm))
+
+
+def model_loop(model_name, mesh: str, line: int | str = 0, drive_mode: str = "torque",
+               motor_drive: str | None = None, settle: float = 0.0, motor_speed: float | None = None,
+               loads: tuple = ()):
+    """(compiled model, linear model, line vector) of a model file as a live run uses it.
+
+    ``drive_mode`` "speed": ``motor_drive`` becomes kinematic at the model's initial speed of its DOF
+    (gear_model's speed mode: that DOF is prescribed and leaves the linear model). ``settle`` > 0:
+    linearise at the state after that many seconds (lines in contact, bearing loads); 0: every line
+    in contact. ``motor_speed`` (rad/s, speed mode): run there instead of the file's initial speed
+    (the initial velocities scaled to it, rigid rolling as in the file). ``loads``: extra
+    ``spec.Load`` entries (e.g. a brake torque) for the operating point. ``model_name`` may also be
+    a ModelSpec. The controlled line is taken in contact whatever the settle run says: the law and
+    its prediction are for the loaded mesh (a rattling one is outside the linear model).
+    """
+    from dataclasses import replace
+
+    from gear_dynamics.io.models import load_model_spec
+    from gear_dynamics.model import compile_model
+    from gear_dynamics.model.linearize import linearize
+    spec = model_name if hasattr(model_name, "meshes") else load_model_spec(model_name)
+    if loads:
+        spec = replace(spec, loads=spec.loads + tuple(loads))
+    drive = None
+    if drive_mode == "speed":
+        names = [d.name for d in spec.drives]
+        if motor_drive not in names:
+            raise KeyError(f"model {spec.name} has no drive {motor_drive!r}; drives: {names}")
+        dof = spec.drives[names.index(motor_drive)].dof
+        w0 = spec.initial_velocity.get(dof, 0.0)
+        w = w0 if motor_speed is None else float(motor_speed)
+        if w0 != 0:
+            spec = replace(spec, initial_velocity={k: v * w / w0 for k, v in spec.initial_velocity.items()})
+        spec = spec.with_drive(motor_drive, "speed", w)
+        drive = {motor_drive: w}
+    model = compile_model(spec)
+    if settle > 0:
+        y, contact = operating_point(model, settle, drive=drive)
+        names = [li.name for li in model.lines if li.mesh == mesh]
+        j = names.index(line) if isinstance(line, str) and line in names else line
+        contact[(mesh, j)] = True
+        lin = linearize(model, y, contact)
+    else:
+        lin = linearize(model)
+    return model, lin, lin.line_vector(mesh, line)

@@ -136,13 +136,14 @@ def bearing_stiffness(model: CompiledModel, positions: np.ndarray, cage_samples:
     return K
 
 
-def linearize(model: CompiledModel, positions: np.ndarray | None = None) -> LinearModel:
+def linearize(model: CompiledModel, positions: np.ndarray | None = None, contact: dict | None = None) -> LinearModel:
     """The linear model of ``model`` at its mean mesh stiffness.
 
     ``positions`` (the model's q, e.g. ``state.y`` of a run settled at the operating point) decide
     which lines are in contact and where the Hertzian bearings are linearised. Without them every
     line is in contact and the bearings are linearised at the initial positions (bearings with
-    clearance and no preload then contribute nothing).
+    clearance and no preload then contribute nothing). ``contact`` {(mesh, line index): bool}
+    overrides the contact of lines (e.g. from the fraction of a run's samples in contact).
     """
     A = model.arrays
     spec = model.spec
@@ -154,7 +155,7 @@ def linearize(model: CompiledModel, positions: np.ndarray | None = None) -> Line
     C = _matrix_from_csr(A.c_ptr, A.c_idx, A.c_val, n)
     if A.brg_par.shape[0]:
         K += bearing_stiffness(model, positions)
-    vectors, names, contact = {}, {}, {}
+    vectors, names, in_contact = {}, {}, {}
     per_mesh: dict = {}
     for li in model.lines:
         l = li.index
@@ -164,8 +165,9 @@ def linearize(model: CompiledModel, positions: np.ndarray | None = None) -> Line
         j = per_mesh.setdefault(li.mesh, 0)
         per_mesh[li.mesh] = j + 1
         deflection = a @ positions - A.line_efac[l] * A.mesh_e[A.line_mesh[l], 0]
-        contact[(li.mesh, j)] = (not given) or abs(deflection) > A.line_b[l]
-        if contact[(li.mesh, j)]:
+        touching = (not given) or abs(deflection) > A.line_b[l]
+        in_contact[(li.mesh, j)] = bool(contact.get((li.mesh, j), touching) if contact else touching)
+        if in_contact[(li.mesh, j)]:
             K += A.mesh_k[A.line_mesh[l], 0] * A.line_kfac[l] * np.outer(a, a)
         C += A.line_c[l] * np.outer(a, a)
         vectors[(li.mesh, j)] = a
@@ -175,4 +177,4 @@ def linearize(model: CompiledModel, positions: np.ndarray | None = None) -> Line
     sub = np.ix_(free, free)
     return LinearModel(dof_names=tuple(spec.dof_names[i] for i in free), M=M[sub], C=C[sub], K=K[sub],
                        line_vectors={k: v[free] for k, v in vectors.items()}, line_names=names, removed=removed,
-                       in_contact=contact)
+                       in_contact=in_contact)
