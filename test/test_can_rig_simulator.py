@@ -104,3 +104,38 @@ def test_measured_stream_step_is_set_by_the_top_speed():
     assert fast.dt == pytest.approx(2 * math.pi / (23 * 12000 * RPM) / 64)
     # 1000 rpm: not coarser than the model file's own step (64 per mesh period at its 6000 rpm start)
     assert slow.dt == pytest.approx(2 * math.pi / (23 * 6000 * RPM) / 64)
+
+
+@pytest.mark.parametrize("module", ["can_bridge", "rig_simulator"])
+def test_config_file_holds_every_parameter_default(repo_root, module):
+    import importlib
+
+    import yaml
+
+    from gear_dynamics.nodes.parameters import yaml_defaults
+    mod = importlib.import_module(f"gear_dynamics.nodes.{module}")
+    data = yaml.safe_load((repo_root / "config" / f"{module}.yaml").read_text())
+    assert data == yaml_defaults(mod.NODE_NAME, mod.PARAMS)
+
+
+def test_rig_sim_cli_turns_flags_into_ros_parameters():
+    from gear_dynamics.cli import parser
+    from gear_dynamics.cli.rig import ros_arguments
+    args = parser().parse_args(["rig-sim", "--profile", "steps", "--step-times-s", "0", "1.5",
+                                "--step-speeds-rpm", "100", "2000", "--no-publish-measured", "--noise-seed", "4",
+                                "--pty-link", "/tmp/x.pty", "--speed-rpm", "7"])
+    assert ros_arguments(args) == ["--ros-args", "-p", "pty_link:=/tmp/x.pty", "-p", "profile:=steps",
+                                   "-p", "speed_rpm:=7.0", "-p", "step_times_s:=[0.0, 1.5]",
+                                   "-p", "step_speeds_rpm:=[100.0, 2000.0]", "-p", "publish_measured:=false",
+                                   "-p", "noise_seed:=4"]
+
+
+def test_rig_sim_cli_bad_value_is_one_line_exit_2(tmp_path, repo_root):
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "rig-sim", "--speed-rpm", "30000",
+                        "--pty-link", str(tmp_path / "x.pty")], capture_output=True, text=True, timeout=60,
+                       cwd=repo_root)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "error: node rig_simulator: parameter speed_rpm = 30000.0: expected a number in [-15000, 15000] rpm"]

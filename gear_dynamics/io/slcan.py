@@ -44,6 +44,13 @@ import tty
 from dataclasses import dataclass
 from pathlib import Path
 
+
+def default_pty_link() -> str:
+    """The rig simulator's default pty link: one per ROS domain, so parallel suites on one machine
+    do not share a bus (can_bridge's default slcan channel is the same path)."""
+    return f"/tmp/gear_dynamics_rig_{os.environ.get('ROS_DOMAIN_ID', '0').strip() or '0'}.pty"
+
+
 BITRATES = {0: 10_000, 1: 20_000, 2: 50_000, 3: 100_000, 4: 125_000, 5: 250_000, 6: 500_000, 7: 750_000,
             8: 1_000_000, 9: 83_300}
 OK = b"\r"

@@ -32,6 +32,7 @@ from gear_dynamics.io.can_codec import (
     RigDatabase,
     RigMonitor,
 )
+from gear_dynamics.io.slcan import default_pty_link
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
@@ -41,8 +42,9 @@ NODE_NAME = "can_bridge"
 PARAMS = [
     Param("interface", "slcan", "python-can interface: slcan (serial port or pty), virtual (in-process), "
           "socketcan (a rig PC's CAN card)", choices=("slcan", "virtual", "socketcan")),
-    Param("channel", "/tmp/gear_dynamics_rig.pty", "bus channel: the slcan serial port / pty path, the virtual "
-          "channel name, or the socketcan interface (can0)"),
+    Param("channel", "", "bus channel: the slcan serial port / pty path, the virtual channel name, or the "
+          "socketcan interface (can0); '' = the rig simulator's default pty, "
+          "/tmp/gear_dynamics_rig_<ROS_DOMAIN_ID>.pty"),
     Param("bitrate", 500000, "CAN bit rate (slcan sets it on the adapter; socketcan takes the interface's)",
           "bit/s", low=10000, high=1000000),
     Param("slcan_sleep_after_open", 0.05, "wait after opening the slcan serial port before the first command "
@@ -126,7 +128,7 @@ class CanBridge(Node):
         self.encoder = FrameEncoder(self.db)
         self.gate = CommandGate(self.db.cycle_time("DampingCommand"))
         self._CanFrame, self._DriveState = CanFrame, DriveState
-        self.channel = self.p["channel"]
+        self.channel = self.p["channel"] or default_pty_link()
 
         self.drive_pub = self.create_publisher(DriveState, topics.DRIVE, topics.qos())
         self.rx_pub = self.create_publisher(CanFrame, topics.CAN_RX, topics.qos(500))

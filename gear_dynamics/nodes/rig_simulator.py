@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import sys
 import threading
 import time
@@ -41,17 +40,13 @@ from gear_dynamics.io.can_codec import (
     RawFrame,
     RigDatabase,
 )
+from gear_dynamics.io.slcan import default_pty_link
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.can_bridge import ros_time
 from gear_dynamics.nodes.diagnostics import OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
 
 NODE_NAME = "rig_simulator"
-
-
-def default_pty_link() -> str:
-    """One link per ROS domain, so parallel suites on one machine do not share a bus."""
-    return f"/tmp/gear_dynamics_rig_{os.environ.get('ROS_DOMAIN_ID', '0').strip() or '0'}.pty"
 
 
 # ----------------------------------------------------------------------------- plain rig models
