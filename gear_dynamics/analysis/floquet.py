@@ -96,6 +96,16 @@ class ModelFlow:
 
     def orbit(self, x: np.ndarray, p=None, samples_per_period: int = 64) -> np.ndarray:
         """States (samples, dimension) over one flow-map time from x, on the flow's own RK4 grid."""
+        return self.orbit_block(x, p, samples_per_period).states[:, :self.dimension]
+
+    def dte_range(self, x: np.ndarray, p=None, mesh: str | None = None, samples_per_period: int = 128):
+        """(max, min) of a mesh's DTE over the orbit through x (default: the first mesh)."""
+        block = self.orbit_block(x, p, samples_per_period)
+        dte = block.mesh(mesh or block.model.spec.meshes[0].name).dte
+        return float(dte.max()), float(dte.min())
+
+    def orbit_block(self, x: np.ndarray, p=None, samples_per_period: int = 64):
+        """The engine's Block over one flow-map time from x (states, mesh lines)."""
         from gear_dynamics.model import RK4, Simulator
         model = self._model(p)
         period = self._cache[None if p is None else float(p)][2]
@@ -105,7 +115,7 @@ class ModelFlow:
         state = sim.initial_state(t0=0.0)
         state.y[:self.dimension] = x
         state.y[self.dimension:] = 0.0
-        return sim.advance(state, self.period_multiple * period).states[:, :self.dimension]
+        return sim.advance(state, self.period_multiple * period)
 
 
 class ODEFlow:

@@ -1,0 +1,147 @@
+"""The toolkit subcommands end to end: chaos (CSV and bag), lyapunov, continuation, multiscale.
+
+Each is run through ``gear_dynamics.cli.main`` with ``--json`` and checked against an independent
+answer (Lorenz's known exponent, closed forms); bad input is one line and exit 2.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+from scipy.integrate import solve_ivp
+
+from gear_dynamics.cli import main as cli_main
+
+
+def _run(capsys, argv):
+    rc = cli_main(argv)
+    out = capsys.readouterr()
+    return rc, (json.loads(out.out) if rc == 0 and "--json" in argv else out.out), out.err
+
+
+def _write_csv(path, columns: dict):
+    names = list(columns)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(columns[n] for n in names)):
+            w.writerow([float(v) for v in row])
+
+
+def test_chaos_on_the_lorenz_x_series_gives_its_known_largest_exponent(tmp_path, capsys):
+    """Lorenz (10, 28, 8/3): largest exponent 0.906 (Wolf et al. 1985); the series method within 0.1."""
+    def f(t, y):
+        return [10 * (y[1] - y[0]), y[0] * (28 - y[2]) - y[1], y[0] * y[1] - 8 / 3 * y[2]]
+    dt = 0.01
+    t = np.arange(0, 150, dt)
+    sol = solve_ivp(f, (0, 150), [1.0, 1.0, 1.0], t_eval=t, rtol=1e-10, atol=1e-10)
+    keep = sol.t >= 50
+    _write_csv(tmp_path / "lorenz.csv", {"time": sol.t[keep], "x": sol.y[0][keep]})
+    rc, s, _ = _run(capsys, ["chaos", str(tmp_path / "lorenz.csv"), "--column", "x", "--time-column", "time",
+                             "--json"])
+    assert rc == 0
+    assert s["lyapunov_rosenstein"] == pytest.approx(0.906, abs=0.1)
+    assert s["zero_one_k"] > 0.8
+    assert s["poincare_period"] is None
+
+
+def test_chaos_on_a_period_two_response_with_phase_and_contacts(tmp_path, capsys):
+    """x = cos(phi) + 0.3 cos(phi / 2): period 2 on the once-per-cycle section, K ~ 0, one spectral pair."""
+    dt = 0.01
+    t = np.arange(0, 400, dt)
+    phi = 2 * np.pi * t                         # one mesh cycle per time unit
+    x = np.cos(phi) + 0.3 * np.cos(phi / 2)
+    v = -2 * np.pi * np.sin(phi) - 0.3 * np.pi * np.sin(phi / 2)
+    contact = np.where(x > -0.9, 1, 0)
+    _write_csv(tmp_path / "p2.csv", {"time": t, "dte": x, "dte_rate": v, "mesh_phase": phi, "contact": contact})
+    rc, s, _ = _run(capsys, ["chaos", str(tmp_path / "p2.csv"), "--column", "dte", "--time-column", "time",
+                             "--phase-column", "mesh_phase", "--rate-column", "dte_rate", "--contact-column",
+                             "contact", "--json"])
+    assert rc == 0
+    assert s["poincare_period"] == 2 and s["zero_one_k"] < 0.2
+    assert s["contact_regime"] == "SSI" and 0 < s["separated_fraction"] < 0.5
+    assert s["broadband_index"] < 0.05
+    assert s["verdict"] == "stable"
+
+
+def test_chaos_reads_a_mesh_state_topic_from_a_bag(tmp_path, capsys):
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag.writer import BagWriter
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    bag = tmp_path / "bag"
+    w = BagWriter(bag)
+    w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock")
+    dt, n = 1e-4, 500
+    for k in range(40):
+        tt = (k * n + np.arange(n)) * dt
+        phi = 2 * np.pi * 200 * tt
+        rate = -1e-6 * 2 * np.pi * 200 * np.sin(phi)
+        msg = MeshStateBlock(sample_period=dt, first_sample_index=k * n, model_name="m", mesh_name="first",
+                             dte=(1e-6 * np.cos(phi)).tolist(), dte_rate=rate.tolist(),
+                             mesh_force=(1e3 * np.cos(phi)).tolist(), pinion_speed=[10.0] * n,
+                             gear_speed=[5.0] * n, mesh_phase=phi.tolist(), contact_state=[1] * n)
+        w.write("/gear/state", serialize_message(msg), int(tt[0] * 1e9))
+    w.close()
+    rc, s, _ = _run(capsys, ["chaos", str(bag), "--topic", "/gear/state", "--json"])
+    assert rc == 0
+    assert s["samples"] == 40 * n and s["poincare_period"] == 1 and s["contact_regime"] == "NI"
+    assert s["verdict"] == "stable"
+    rc, _, err = _run(capsys, ["chaos", str(bag), "--topic", "/nope"])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "/nope" in err
+
+
+def _oscillator_file(tmp_path, c=0.2, k=4.0, w=0.7, amp=0.3):
+    data = {"model": {"name": "osc", "units": "dimensionless"},
+            "bodies": [{"name": "b", "dofs": ["x"], "mass": 1.0}],
+            "meshes": [{"name": "mesh", "type": "generic", "phase": {"frequency": w},
+                        "stiffness": {"mean": k, "harmonics": []}, "backlash_half": 0.0,
+                        "damping": {"coefficient": c}, "lines": [{"name": "line", "terms": {"b.x": 1.0}}]}],
+            "loads": [{"name": "f", "dof": "b.x", "type": "harmonic", "mesh": "mesh", "order": 1, "amplitude": amp}],
+            "initial_conditions": {"b.x": {"position": 0.5, "velocity": 0.0}}}
+    path = tmp_path / "osc.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_lyapunov_cli_gives_minus_zeta_omega_n(tmp_path, capsys):
+    model = _oscillator_file(tmp_path)
+    rc, s, _ = _run(capsys, ["lyapunov", str(model), "--exponents", "2", "--intervals", "400", "--quiet",
+                             "--output", str(tmp_path / "ly"), "--json"])
+    assert rc == 0
+    assert s["exponents"][0] == pytest.approx(-0.1, rel=0.01) and s["sum"] == pytest.approx(-0.2, rel=1e-3)
+    assert (tmp_path / "ly.png").read_bytes()[:4] == b"\x89PNG"
+    rc, _, err = _run(capsys, ["lyapunov", str(model), "--exponents", "0"])
+    assert rc == 2 and "--exponents" in err and len(err.strip().splitlines()) == 1
+
+
+def test_continuation_cli_follows_the_linear_resonance(tmp_path, capsys):
+    model = _oscillator_file(tmp_path, c=0.1, k=1.0, w=0.6, amp=0.05)
+    rc, s, _ = _run(capsys, ["continuation", str(model), "--parameter", "meshes[0].phase.frequency",
+                             "--from", "0.6", "--to", "1.4", "--quiet", "--output", str(tmp_path / "c"), "--json"])
+    assert rc == 0 and s["range"][1] >= 1.4 and s["stable_points"] == s["points"] and not s["bifurcations"]
+    data = np.load(tmp_path / "c.npz")
+    W = data["p"]
+    closed = 0.05 / np.hypot(1 - W ** 2, 0.1 * W)
+    np.testing.assert_allclose(0.5 * (data["dte_max"] - data["dte_min"]), closed, rtol=2e-3)
+    rc, _, err = _run(capsys, ["continuation", "hypoid_axle", "--parameter", "drives[pinion_torque].value",
+                               "--from", "80", "--to", "90"])
+    assert rc == 2 and "time-periodic" in err and len(err.strip().splitlines()) == 1
+
+
+def test_multiscale_cli_peaks_follow_the_averaged_equations(tmp_path, capsys):
+    rc, s, _ = _run(capsys, ["multiscale", "--zeta", "0.02", "--rho2", "0.05", "--f", "0.01",
+                             "--g-v", "0,0.01,0.02", "--tau-v", "T/9", "--output", str(tmp_path / "m"), "--json"])
+    assert rc == 0 and len(s["curves"]) == 3
+    tau = 2 * math.pi / 9
+    for cv, gv in zip(s["curves"], (0.0, 0.01, 0.02)):
+        mu = 0.02 - gv * math.cos(tau) / 2
+        assert cv["mu"] == pytest.approx(mu) and cv["a_peak"] == pytest.approx(0.01 / (2 * mu))
+    peaks = [cv["a_peak"] for cv in s["curves"]]
+    assert peaks[0] < peaks[1] < peaks[2]          # table 4: the velocity gain raises the amplitude
+    rc, _, err = _run(capsys, ["multiscale", "--tau-d", "T/x"])
+    assert rc == 2 and "--tau-d" in err
