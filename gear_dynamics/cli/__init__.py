@@ -25,6 +25,11 @@ COMMANDS = [
     "bag",           # bag info|play|export|recover|import-can
     "stability_map", # stability-map (analysis/stability_map.py format)
     "sweep",         # sweep (bifurcation diagrams on Dask)
+    "lyapunov",      # lyapunov (exponents of a model, Benettin)
+    "continuation",  # continuation (periodic branches, Floquet stability)
+    "multiscale",    # multiscale (EV paper primary resonance with delayed gains)
+    "chaos",         # chaos (series indicators of a CSV column or a bag topic)
+    "sweep",         # sweep (bifurcation diagrams on Dask)
 ]
 
 
