@@ -166,9 +166,9 @@ def test_no_impact_is_ok():
 
 
 def test_chaos_is_an_error():
-    """gear_pair at w = 0.8, fa = 0.2: no period in 64 forcing periods of the scan; the 0-1 test says
+    """gear_pair at w = 0.7, fa = 0.2: no period in 64 forcing periods of the scan; the 0-1 test says
     chaos and the section's Lyapunov exponent is positive."""
-    ms, dt = gear_pair_run(0.8, 0.2, periods=400)
+    ms, dt = gear_pair_run(0.7, 0.2, periods=400)
     a = analyse(ms, dt)
     assert a.poincare_period == 0
     assert a.zero_one_test_k > 0.8 and a.largest_lyapunov_exponent > 0
