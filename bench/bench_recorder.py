@@ -88,6 +88,14 @@ def run(rate: float, duration: float, node, workdir: Path) -> dict:
     reader = BagReader(bag)
     for m in reader.messages([topic]):
         seen.add(deserialize_message(m.data, MeshStateBlock).first_sample_index)
+    missing = sorted(set(range(n_total)) - seen)
+    if missing:
+        runs, start = [], missing[0]
+        for a, b in zip(missing, missing[1:] + [None]):
+            if b != a + 1:
+                runs.append((start, a))
+                start = b
+        print(f"{rate:.0f}/s: {len(runs)} runs of lost messages, e.g. {runs[:5]}", file=sys.stderr)
     if reader.damage:
         print(f"damaged bag: {reader.damage}", file=sys.stderr)
     log_file.seek(0)

@@ -10,5 +10,5 @@ recorder:
     chunk_size: 262144
     flush_period: 0.5
     discovery_period: 0.5
-    queue_depth: 1000
+    queue_depth: 10000
 

@@ -38,7 +38,8 @@ PARAMS = [
     Param("flush_period", 0.5, "longest time a message waits in memory before it is written to the file "
           "(bounds the loss on SIGKILL)", "s", 0.01, 1.0),
     Param("discovery_period", 0.5, "period of the poll for new topics", "s", 0.05, 60.0),
-    Param("queue_depth", 1000, "subscription history depth per topic (KEEP_LAST)", "messages", 1, 100000),
+    Param("queue_depth", 10000, "subscription history depth per topic (KEEP_LAST): messages the recorder can "
+          "fall behind by (a process starved of CPU for a moment) before it loses any", "messages", 1, 1000000),
 ]
 
 

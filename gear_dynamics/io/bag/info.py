@@ -3,7 +3,9 @@
 Counts and times come from reading every record (reader.BagReader), not from
 metadata.yaml, so the answer is right for a bag whose recorder was killed and for
 bags written by other tools. A gap is an interval between consecutive messages of
-a topic longer than ``gap_factor`` times that topic's median interval.
+a topic longer than ``gap_factor`` times that topic's mean interval (the mean, not
+the median: a topic with several streams, such as /gear/state with one block per
+mesh, sends messages in bursts whose median interval is near zero).
 """
 from __future__ import annotations
 
@@ -84,7 +86,7 @@ def bag_info(path, gap_factor: float = GAP_FACTOR) -> BagInfo:
             s.rate_hz = (len(ts) - 1) / span if span > 0 else float("inf")
             s.median_interval_s = float(np.median(dt))
             s.max_interval_s = float(dt.max())
-            is_gap = dt > gap_factor * s.median_interval_s
+            is_gap = dt > gap_factor * span / (len(ts) - 1)
             s.gap_count = int(is_gap.sum())
             order = np.argsort(-dt[is_gap])[:MAX_GAPS_LISTED]
             starts = ts[:-1][is_gap]

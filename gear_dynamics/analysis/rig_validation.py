@@ -1,0 +1,399 @@
+"""Model versus rig: compare a model output with the measured signal, with verdicts and a report.
+
+Plain functions over arrays (no ROS, no bag), so the ``validate-bag`` command, the main
+job and tests use the same numbers:
+
+* **time domain** (:func:`time_domain`): the model signal is delayed by the lag that
+  maximises its cross-correlation with the measurement (searched within ``max_delay_s``;
+  sensor chains and the live drive input add a dead time), resampled onto the measured
+  sample times, and compared over the common interval: Pearson correlation of the
+  mean-removed signals, RMS error, and the RMS error relative to the measured signal's RMS
+  about its mean (NRMSE).
+* **frequency domain** (:func:`frequency_domain`): both signals on the same uniform grid,
+  Hann-windowed amplitude spectra (single-sided, amplitude-corrected); for each mesh
+  harmonic h = 1..H at h x the mesh frequency (from the measured mesh phase), the peak
+  within +-2 bins in each spectrum: its frequency and amplitude, the relative amplitude
+  error, the relative frequency error, and the magnitude-squared coherence (Welch, scipy)
+  at that frequency. The comparison needs a steady operating point: when the pinion speed
+  spreads by more than ``max_speed_spread`` (relative) the frequency verdicts are "n/a".
+
+Each metric has a verdict against a documented threshold (:class:`Thresholds`, docs/bags.md);
+the overall verdict is PASS when every applicable one passes.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gear_dynamics.errors import GearDynamicsError
+
+
+class ValidationError(GearDynamicsError, ValueError):
+    """The signals cannot be compared (too short, no overlap, non-uniform sampling)."""
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Acceptance limits of the model-versus-rig comparison (defaults: docs/bags.md explains them)."""
+    min_correlation: float = 0.9            # Pearson r of the delay-aligned, mean-removed signals
+    max_nrmse: float = 0.35                 # RMS error / RMS of the measured signal about its mean
+    max_amplitude_error: float = 0.25       # |A_model - A_measured| / A_measured per mesh harmonic
+    max_frequency_error: float = 0.01       # |f_model - f_measured| / f_measured per mesh harmonic
+    min_coherence: float = 0.8              # magnitude-squared coherence at each mesh harmonic
+    max_delay_s: float = 0.05               # delay search range, s (either sign)
+    max_speed_spread: float = 0.05          # (max - min) / mean pinion speed for the frequency verdicts
+    harmonics: int = 3                      # mesh harmonics compared
+    min_harmonic_snr: float = 5.0           # a harmonic weaker than this x the spectrum's median is not judged
+
+
+@dataclass
+class Signal:
+    """A uniformly sampled signal: ``t`` (s), ``x`` (its unit), and the unwrapped mesh phase (rad) if known."""
+    t: np.ndarray
+    x: np.ndarray
+    mesh_phase: np.ndarray | None = None
+    pinion_speed: np.ndarray | None = None
+    name: str = ""
+    unit: str = "m"
+
+    def __post_init__(self):
+        self.t = np.asarray(self.t, float)
+        self.x = np.asarray(self.x, float)
+        if self.t.shape != self.x.shape or self.t.ndim != 1:
+            raise ValidationError(f"{self.name or 'signal'}: time and values differ in shape "
+                                  f"({self.t.shape} vs {self.x.shape})")
+        if len(self.t) < 16:
+            raise ValidationError(f"{self.name or 'signal'}: {len(self.t)} samples, need at least 16")
+        finite = np.isfinite(self.x) & np.isfinite(self.t)
+        if not finite.all():
+            raise ValidationError(f"{self.name or 'signal'}: {int((~finite).sum())} non-finite samples")
+
+    @property
+    def dt(self) -> float:
+        return float(np.median(np.diff(self.t)))
+
+
+@dataclass
+class TimeDomainResult:
+    delay_s: float              # model lags the measurement by this (s); the model was shifted back
+    correlation: float
+    rms_error: float
+    nrmse: float
+    t_start: float
+    t_end: float
+    samples: int
+    verdict_correlation: str = ""
+    verdict_nrmse: str = ""
+
+
+@dataclass
+class Harmonic:
+    order: int                  # multiple of the mesh frequency
+    f_measured: float           # Hz
+    f_model: float
+    a_measured: float           # amplitude, signal unit
+    a_model: float
+    amplitude_error: float      # relative
+    frequency_error: float      # relative
+    coherence: float
+    judged: bool = True         # False: too weak in the measurement to judge
+    verdict_amplitude: str = ""
+    verdict_frequency: str = ""
+    verdict_coherence: str = ""
+
+
+@dataclass
+class FrequencyDomainResult:
+    mesh_frequency_hz: float
+    speed_spread: float
+    resolution_hz: float
+    harmonics: list = field(default_factory=list)
+    applicable: bool = True
+    note: str = ""
+
+
+@dataclass
+class ValidationResult:
+    time: TimeDomainResult
+    frequency: FrequencyDomainResult
+    thresholds: Thresholds
+    verdict: str
+    signal: str = "dte"
+    unit: str = "m"
+    info: dict = field(default_factory=dict)
+    # arrays for the plots (not in the JSON)
+    _t: np.ndarray | None = field(default=None, repr=False)
+    _measured: np.ndarray | None = field(default=None, repr=False)
+    _model: np.ndarray | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        d = {"verdict": self.verdict, "signal": self.signal, "unit": self.unit, "time_domain": asdict(self.time),
+             "frequency_domain": asdict(self.frequency), "thresholds": asdict(self.thresholds), "info": self.info}
+        return json.loads(json.dumps(d, default=float))
+
+
+def _verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def _shifted(model: Signal, t: np.ndarray, delay: float) -> np.ndarray:
+    """The model's values at times t - delay (linear interpolation; NaN outside)."""
+    return np.interp(t - delay, model.t, model.x, left=np.nan, right=np.nan)
+
+
+def find_delay(measured: Signal, model: Signal, max_delay: float) -> float:
+    """Lag (s) of the model behind the measurement that maximises their cross-correlation.
+
+    Integer lags on the measured grid by FFT cross-correlation, refined by a parabola
+    through the peak and its neighbours.
+    """
+    dt = measured.dt
+    y = np.interp(measured.t, model.t, model.x)
+    a = measured.x - measured.x.mean()
+    b = y - y.mean()
+    n = len(a)
+    size = 1 << int(math.ceil(math.log2(2 * n)))
+    xc = np.fft.irfft(np.fft.rfft(b, size) * np.conj(np.fft.rfft(a, size)), size)
+    max_lag = min(int(round(max_delay / dt)), n // 2)
+    lags = np.arange(-max_lag, max_lag + 1)
+    vals = xc[lags % size]
+    k = int(np.argmax(vals))
+    frac = 0.0
+    if 0 < k < len(vals) - 1:
+        y0, y1, y2 = vals[k - 1], vals[k], vals[k + 1]
+        den = y0 - 2 * y1 + y2
+        frac = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+    # xc[l] = sum_j b[j + l] a[j]: the model at t + l*dt matches the measurement at t
+    return float((lags[k] + frac) * dt)
+
+
+def time_domain(measured: Signal, model: Signal, th: Thresholds) -> tuple[TimeDomainResult, np.ndarray, np.ndarray]:
+    delay = find_delay(measured, model, th.max_delay_s)
+    y = _shifted(model, measured.t, -delay)
+    ok = np.isfinite(y)
+    if ok.sum() < 16:
+        raise ValidationError(f"model and measurement overlap in {int(ok.sum())} samples after aligning by "
+                              f"{delay:g} s; need at least 16")
+    t, a, b = measured.t[ok], measured.x[ok], y[ok]
+    am, bm = a - a.mean(), b - b.mean()
+    denom = math.sqrt(float(np.dot(am, am) * np.dot(bm, bm)))
+    r = float(np.dot(am, bm) / denom) if denom > 0 else 0.0
+    rms = float(np.sqrt(np.mean((b - a) ** 2)))
+    ref = float(np.sqrt(np.mean(am ** 2)))
+    nrmse = rms / ref if ref > 0 else math.inf
+    res = TimeDomainResult(delay, r, rms, nrmse, float(t[0]), float(t[-1]), int(len(t)),
+                           _verdict(r >= th.min_correlation), _verdict(nrmse <= th.max_nrmse))
+    return res, t, np.vstack([a, b])
+
+
+def _peak(freq, amp, f0, half_width_bins=2):
+    df = freq[1] - freq[0]
+    i0 = int(round(f0 / df))
+    lo, hi = max(1, i0 - half_width_bins), min(len(amp) - 2, i0 + half_width_bins)
+    if hi < lo:
+        return math.nan, math.nan
+    k = lo + int(np.argmax(amp[lo:hi + 1]))
+    # parabola through log amplitudes: frequency of the peak between bins
+    y0, y1, y2 = np.log(amp[k - 1:k + 2] + 1e-300)
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+    return float((k + frac) * df), float(amp[k])
+
+
+def frequency_domain(t: np.ndarray, measured: np.ndarray, model: np.ndarray, mesh_frequency: float,
+                     speed_spread: float, th: Thresholds) -> FrequencyDomainResult:
+    from scipy.signal import coherence
+
+    from gear_dynamics.analysis.plots import amplitude_spectrum
+    dt = float(np.median(np.diff(t)))
+    freq, am = amplitude_spectrum(t, measured)
+    _, bm = amplitude_spectrum(t, model)
+    res = FrequencyDomainResult(mesh_frequency, speed_spread, float(freq[1] - freq[0]))
+    if not (mesh_frequency > 0 and np.isfinite(mesh_frequency)):
+        res.applicable, res.note = False, "no mesh frequency (mesh phase not moving)"
+        return res
+    if speed_spread > th.max_speed_spread:
+        res.applicable = False
+        res.note = (f"pinion speed spreads by {100 * speed_spread:.1f} % (> {100 * th.max_speed_spread:g} %): "
+                    "harmonics are smeared, frequency verdicts not applicable")
+    nper = min(len(t), max(256, 1 << int(math.log2(max(len(t) // 8, 1)))))
+    fc, coh = coherence(measured, model, fs=1.0 / dt, nperseg=nper)
+    floor = float(np.median(am[1:])) if len(am) > 2 else 0.0
+    for h in range(1, th.harmonics + 1):
+        f0 = h * mesh_frequency
+        if f0 >= freq[-1]:
+            break
+        fa, aa = _peak(freq, am, f0)
+        fb, ab = _peak(freq, bm, f0)
+        c = float(coh[int(np.argmin(np.abs(fc - fa)))]) if np.isfinite(fa) else math.nan
+        hm = Harmonic(h, fa, fb, aa, ab, abs(ab - aa) / aa if aa > 0 else math.inf,
+                      abs(fb - fa) / fa if fa > 0 else math.inf, c)
+        hm.judged = res.applicable and aa > th.min_harmonic_snr * floor
+        if hm.judged:
+            hm.verdict_amplitude = _verdict(hm.amplitude_error <= th.max_amplitude_error)
+            hm.verdict_frequency = _verdict(hm.frequency_error <= th.max_frequency_error)
+            hm.verdict_coherence = _verdict(c >= th.min_coherence)
+        else:
+            hm.verdict_amplitude = hm.verdict_frequency = hm.verdict_coherence = "n/a"
+        res.harmonics.append(hm)
+    return res
+
+
+def compare(measured: Signal, model: Signal, th: Thresholds | None = None, discard_s: float = 0.0) -> ValidationResult:
+    """Time- and frequency-domain comparison of ``model`` against ``measured`` (both Signals).
+
+    ``discard_s``: seconds at the start of the measurement left out (the model's start transient).
+    """
+    th = th or Thresholds()
+    if discard_s > 0:
+        keep = measured.t >= measured.t[0] + discard_s
+        if keep.sum() < 16:
+            raise ValidationError(f"{measured.name}: only {int(keep.sum())} samples after discarding {discard_s:g} s")
+        measured = Signal(measured.t[keep], measured.x[keep],
+                          None if measured.mesh_phase is None else measured.mesh_phase[keep],
+                          None if measured.pinion_speed is None else measured.pinion_speed[keep],
+                          measured.name, measured.unit)
+    steps = np.diff(measured.t)
+    if np.any(steps <= 0) or steps.max() > 1.5 * np.median(steps):
+        raise ValidationError(f"{measured.name}: samples are not uniformly spaced (gaps up to {steps.max():g} s "
+                              f"at a period of {np.median(steps):g} s); validate a gap-free part")
+    td, t, ab = time_domain(measured, model, th)
+    mesh_f, spread = math.nan, 0.0
+    if measured.mesh_phase is not None:
+        sel = (measured.t >= t[0]) & (measured.t <= t[-1])
+        ph, tt = measured.mesh_phase[sel], measured.t[sel]
+        mesh_f = float((ph[-1] - ph[0]) / (2 * math.pi * (tt[-1] - tt[0])))
+        if measured.pinion_speed is not None:
+            w = measured.pinion_speed[sel]
+            spread = float((w.max() - w.min()) / abs(w.mean())) if w.mean() != 0 else math.inf
+    fd = frequency_domain(t, ab[0], ab[1], mesh_f, spread, th)
+    verdicts = [td.verdict_correlation, td.verdict_nrmse]
+    for h in fd.harmonics:
+        verdicts += [h.verdict_amplitude, h.verdict_frequency, h.verdict_coherence]
+    overall = "FAIL" if "FAIL" in verdicts else "PASS"
+    return ValidationResult(td, fd, th, overall, measured.name or "dte", measured.unit, {}, t, ab[0], ab[1])
+
+
+# -- report --------------------------------------------------------------------------------------
+def _fmt(v, unit=""):
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "n/a"
+        return f"{v:.4g}{(' ' + unit) if unit else ''}"
+    return str(v)
+
+
+def summary_lines(res: ValidationResult) -> list[str]:
+    td, fd = res.time, res.frequency
+    lines = [f"verdict: {res.verdict}",
+             f"time domain: delay {td.delay_s * 1e3:.2f} ms, correlation {td.correlation:.4f} ({td.verdict_correlation}"
+             f", >= {res.thresholds.min_correlation:g}), NRMSE {td.nrmse:.4f} ({td.verdict_nrmse}, <= "
+             f"{res.thresholds.max_nrmse:g}), RMS error {td.rms_error:.4g} {res.unit} over {td.samples} samples"]
+    lines.append(f"frequency domain: mesh frequency {_fmt(fd.mesh_frequency_hz, 'Hz')}"
+                 + (f"; {fd.note}" if fd.note else ""))
+    for h in fd.harmonics:
+        lines.append(f"  {h.order} x mesh: {_fmt(h.f_measured, 'Hz')} measured / {_fmt(h.f_model, 'Hz')} model, "
+                     f"amplitude {_fmt(h.a_measured)} / {_fmt(h.a_model)} {res.unit} "
+                     f"(error {100 * h.amplitude_error:.1f} % {h.verdict_amplitude}), "
+                     f"frequency {h.verdict_frequency}, coherence {_fmt(h.coherence)} {h.verdict_coherence}")
+    return lines
+
+
+def write_report(res: ValidationResult, directory: str | Path, title: str = "Model versus rig") -> Path:
+    """``directory/report.md`` with time_domain.png, spectrum.png and coherence.png beside it."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.signal import coherence
+
+    from gear_dynamics.analysis.plots import amplitude_spectrum
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    t, a, b = res._t, res._measured, res._model
+    td, fd, th = res.time, res.frequency, res.thresholds
+    unit = res.unit
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5))
+    axes[0].plot(t - t[0], a, lw=0.6, label="measured")
+    axes[0].plot(t - t[0], b, lw=0.6, label=f"model (shifted by {td.delay_s * 1e3:.2f} ms)")
+    axes[0].set(xlabel="time since window start, s", ylabel=f"{res.signal}, {unit}", title="whole window")
+    axes[0].legend(loc="upper right")
+    span = 5.0 / fd.mesh_frequency_hz if fd.mesh_frequency_hz > 0 else (t[-1] - t[0]) / 20
+    z = (t - t[0]) <= span
+    axes[1].plot(t[z] - t[0], a[z], ".-", ms=2, lw=0.8, label="measured")
+    axes[1].plot(t[z] - t[0], b[z], ".-", ms=2, lw=0.8, label="model")
+    axes[1].set(xlabel="time since window start, s", ylabel=f"{res.signal}, {unit}",
+                title="first five mesh periods" if fd.mesh_frequency_hz > 0 else "start")
+    axes[1].legend(loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out / "time_domain.png", dpi=110)
+    plt.close(fig)
+
+    f, sa = amplitude_spectrum(t, a)
+    _, sb = amplitude_spectrum(t, b)
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.semilogy(f, sa + 1e-300, lw=0.7, label="measured")
+    ax.semilogy(f, sb + 1e-300, lw=0.7, label="model")
+    for h in fd.harmonics:
+        ax.axvline(h.order * fd.mesh_frequency_hz, color="grey", lw=0.5, ls="--")
+    top = (th.harmonics + 1.5) * fd.mesh_frequency_hz if fd.mesh_frequency_hz > 0 else f[-1]
+    ax.set(xlim=(0, min(top, f[-1])), xlabel="frequency, Hz", ylabel=f"amplitude, {unit}",
+           title="amplitude spectrum (Hann); dashed: mesh harmonics")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "spectrum.png", dpi=110)
+    plt.close(fig)
+
+    dt = float(np.median(np.diff(t)))
+    nper = min(len(t), max(256, 1 << int(math.log2(max(len(t) // 8, 1)))))
+    fc, coh = coherence(a, b, fs=1.0 / dt, nperseg=nper)
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    ax.plot(fc, coh, lw=0.8)
+    ax.axhline(th.min_coherence, color="red", lw=0.6, ls=":", label=f"threshold {th.min_coherence:g}")
+    for h in fd.harmonics:
+        ax.axvline(h.order * fd.mesh_frequency_hz, color="grey", lw=0.5, ls="--")
+    ax.set(xlim=(0, min(top, fc[-1])), ylim=(0, 1.02), xlabel="frequency, Hz", ylabel="coherence",
+           title="magnitude-squared coherence (Welch)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "coherence.png", dpi=110)
+    plt.close(fig)
+
+    info = res.info
+    md = [f"# {title}", "", f"**Verdict: {res.verdict}**", ""]
+    if info:
+        md += ["| | |", "|---|---|"] + [f"| {k} | {v} |" for k, v in info.items()] + [""]
+    md += ["## Time domain", "",
+           f"The model was shifted by {td.delay_s * 1e3:.3f} ms (the lag of best cross-correlation, searched within "
+           f"+-{th.max_delay_s * 1e3:g} ms) and compared on the measured samples from {td.t_start:.3f} s to "
+           f"{td.t_end:.3f} s ({td.samples} samples).", "",
+           "| metric | value | threshold | verdict |", "|---|---|---|---|",
+           f"| correlation (mean removed) | {td.correlation:.4f} | >= {th.min_correlation:g} | "
+           f"{td.verdict_correlation} |",
+           f"| NRMSE (RMS error / RMS of measured about its mean) | {td.nrmse:.4f} | <= {th.max_nrmse:g} | "
+           f"{td.verdict_nrmse} |",
+           f"| RMS error | {td.rms_error:.4g} {unit} | | |", "",
+           "![time domain](time_domain.png)", "",
+           "## Frequency domain", "",
+           f"Mesh frequency {_fmt(fd.mesh_frequency_hz, 'Hz')} (from the measured mesh phase), spectral resolution "
+           f"{fd.resolution_hz:.3g} Hz, pinion speed spread {100 * fd.speed_spread:.2f} %."
+           + (f" {fd.note}." if fd.note else ""), "",
+           "| harmonic | f measured, Hz | f model, Hz | amplitude measured | amplitude model | amplitude error | "
+           "verdict | frequency error | verdict | coherence | verdict |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for h in fd.harmonics:
+        md.append(f"| {h.order} x mesh | {_fmt(h.f_measured)} | {_fmt(h.f_model)} | {_fmt(h.a_measured)} {unit} | "
+                  f"{_fmt(h.a_model)} {unit} | {100 * h.amplitude_error:.2f} % | {h.verdict_amplitude} | "
+                  f"{100 * h.frequency_error:.3f} % | {h.verdict_frequency} | {_fmt(h.coherence)} | "
+                  f"{h.verdict_coherence} |")
+    md += ["", f"Thresholds: amplitude error <= {100 * th.max_amplitude_error:g} %, frequency error <= "
+           f"{100 * th.max_frequency_error:g} %, coherence >= {th.min_coherence:g}; a harmonic weaker than "
+           f"{th.min_harmonic_snr:g} x the spectrum's median is not judged (n/a).", "",
+           "![spectrum](spectrum.png)", "", "![coherence](coherence.png)", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(md))
+    return path

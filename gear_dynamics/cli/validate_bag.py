@@ -1,0 +1,188 @@
+"""``gear-dynamics validate-bag BAG --model MODEL``: the model driven by a bag's drive inputs versus
+the bag's measured signal, with verdicts and a report.
+
+    gear-dynamics validate-bag bags/sample_run --model amt_two_speed --report bags/sample_run/validation
+
+The model runs offline through the class the live gear_model node uses
+(:class:`gear_dynamics.hil.live_model.LiveModel`, with the node's parameter defaults unless
+given here): the bag's ``/rig/drive`` DriveStates are its drive samples (stamps relative to
+the first measured sample), blocks are integrated one after the other exactly as live.
+The measured signal is a MeshStateBlock stream (``/rig/measured`` by default; the rig or
+the rig simulator publishes it), one mesh of it. The comparison and verdicts are
+:mod:`gear_dynamics.analysis.rig_validation`; exit 0 when it ran (the verdicts are in the
+report and in ``--json``), 2 on bad input.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from gear_dynamics.errors import ConfigError
+
+SIGNALS = {"dte": "dte", "dte_rate": "dte_rate", "mesh_force": "force", "pinion_speed": "pinion_speed",
+           "gear_speed": "gear_speed"}
+UNITS = {"dte": "m", "dte_rate": "m/s", "mesh_force": "N", "pinion_speed": "rad/s", "gear_speed": "rad/s"}
+
+
+def _gear_model_defaults() -> dict:
+    """The live node's parameter defaults (one source of truth for live and offline runs)."""
+    try:
+        from gear_dynamics.nodes.gear_model import PARAMS
+        return {p.name: p.default for p in PARAMS}
+    except ImportError:
+        return {}
+
+
+def read_bag(bag, drive_topic: str, measured_topic: str, mesh: str | None, signal: str):
+    """(drive samples [(stamp_ns, speed, motor torque, brake torque)], measured blocks of the mesh, reader)."""
+    from gear_dynamics.io.bag import BagReader
+    reader = BagReader(bag)
+    topics = reader.topics()
+    for t in (drive_topic, measured_topic):
+        if t not in topics:
+            raise ConfigError(str(bag), "topic", t, "a topic of the bag: " + ", ".join(sorted(topics)))
+    drive, blocks = [], {}
+    for m, msg in reader.decoded([drive_topic, measured_topic]):
+        if m.topic == drive_topic:
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            drive.append((ns, msg.motor_speed, msg.motor_torque, msg.brake_torque))
+        else:
+            blocks.setdefault(msg.mesh_name, []).append(msg)
+    if not blocks:
+        raise ConfigError(str(bag), measured_topic, "no messages", "MeshStateBlock messages of the measured signal")
+    mesh = mesh or sorted(blocks)[0]
+    if mesh not in blocks:
+        raise ConfigError(str(bag), f"{measured_topic} mesh", mesh, "one of " + ", ".join(sorted(blocks)))
+    if not drive:
+        raise ConfigError(str(bag), drive_topic, "no messages", "DriveState messages to drive the model")
+    return drive, sorted(blocks[mesh], key=lambda b: b.first_sample_index), mesh, reader
+
+
+def measured_signal(blocks, t0_ns: int, signal: str):
+    """The measured stream as a Signal (s relative to t0_ns); blocks in sample-index order."""
+    from gear_dynamics.analysis.rig_validation import Signal
+    t, x, ph, w = [], [], [], []
+    for b in blocks:
+        n = len(b.dte)
+        start = (b.header.stamp.sec * 1_000_000_000 + b.header.stamp.nanosec - t0_ns) * 1e-9
+        t.append(start + np.arange(n) * b.sample_period)
+        x.append(np.asarray(getattr(b, signal), float))
+        ph.append(np.asarray(b.mesh_phase, float))
+        w.append(np.asarray(b.pinion_speed, float))
+    return Signal(np.concatenate(t), np.concatenate(x), np.concatenate(ph), np.concatenate(w), signal,
+                  UNITS.get(signal, ""))
+
+
+def run_model(args, drive, t0_ns: int, t_end: float, mesh: str):
+    """The live model offline over [0, t_end] s of stream time; returns (t, samples attr dict)."""
+    from gear_dynamics.hil.drive_input import DriveInput, DriveSample
+    from gear_dynamics.hil.live_model import LiveModel, LiveModelConfig
+    d = _gear_model_defaults()
+
+    def opt(name, default):
+        v = getattr(args, name, None)
+        return v if v is not None else d.get(name, default)
+    samples = [DriveSample((ns - t0_ns) * 1e-9, w, tm, tb if math.isfinite(tb) else 0.0) for ns, w, tm, tb in drive]
+    before = [s for s in samples if s.stamp <= 0.0]
+    di = DriveInput(max_speed=opt("max_speed", 1600.0), max_torque=opt("max_torque", 5000.0),
+                    input_delay=opt("input_delay", 0.04), input_timeout=opt("input_timeout", 0.5),
+                    safe_ramp=opt("safe_ramp", 2.0), initial=before[-1] if before else samples[0])
+    for s in samples:
+        di.offer(s)
+    cfg = LiveModelConfig(model=args.model, drive_mode=opt("drive_mode", "speed"),
+                          motor_drive=opt("motor_drive", "motor"), brake_dof=opt("brake_dof", ""),
+                          damping_mesh="", sample_period=opt("sample_period", 5e-5),
+                          block_duration=opt("block_duration", 0.02),
+                          steps_per_mesh_period=opt("steps_per_mesh_period", 64), max_step=opt("max_step", 2e-5),
+                          actuation_delay=opt("actuation_delay", 0.06), source="validate-bag")
+    lm = LiveModel(cfg, di, t0=0.0)
+    meshes = [m.name for m in lm.spec.meshes]
+    if mesh not in meshes:
+        raise ConfigError(f"model {args.model}", "mesh", mesh, "a mesh of the model: " + ", ".join(meshes)
+                          + " (choose the measured mesh with --mesh)")
+    n_blocks = int(math.ceil(t_end / cfg.block_duration)) + 1
+    t, x, diverged = [], [], 0
+    attr = SIGNALS[args.signal]
+    for _ in range(n_blocks):
+        res = lm.step()
+        diverged += bool(res.diverged)
+        ms = res.block.mesh(mesh)
+        t.append(lm.stream_time(res.first_sample_index) + np.arange(len(ms.dte)) * cfg.sample_period)
+        x.append(np.asarray(getattr(ms, attr), float))
+    return np.concatenate(t), np.concatenate(x), cfg, diverged
+
+
+def run(args) -> int:
+    from gear_dynamics.analysis.rig_validation import Signal, Thresholds, compare, summary_lines, write_report
+    from gear_dynamics.io.bag.reader import damage_report
+    th = Thresholds(**{k: getattr(args, k) for k in ("min_correlation", "max_nrmse", "max_amplitude_error",
+                                                       "max_frequency_error", "min_coherence", "max_delay_s",
+                                                       "harmonics") if getattr(args, k) is not None})
+    drive, blocks, mesh, reader = read_bag(args.bag, args.drive_topic, args.measured_topic, args.mesh, args.signal)
+    for line in damage_report(reader.damage):
+        print(f"error: {line}", file=sys.stderr)
+    warn = reader.unknown_types_warning()
+    if warn:
+        print(f"warning: {warn}", file=sys.stderr)
+    t0_ns = blocks[0].header.stamp.sec * 1_000_000_000 + blocks[0].header.stamp.nanosec
+    measured = measured_signal(blocks, t0_ns, args.signal)
+    t_model, x_model, cfg, diverged = run_model(args, drive, t0_ns, float(measured.t[-1]), mesh)
+    model = Signal(t_model, x_model, name=f"model {args.signal}", unit=measured.unit)
+    res = compare(measured, model, th, discard_s=args.discard)
+    speeds = np.array([w for _, w, _, _ in drive])
+    torques = np.array([tm for _, _, tm, _ in drive])
+    res.info = {"bag": str(args.bag), "model": args.model, "mesh": mesh, "signal": args.signal,
+                "measured topic": f"{args.measured_topic} ({len(blocks)} blocks, {len(measured.t)} samples)",
+                "drive topic": f"{args.drive_topic} ({len(drive)} DriveState)",
+                "motor speed (mean)": f"{speeds.mean() * 60 / (2 * math.pi):.1f} r/min",
+                "motor torque (mean)": f"{np.nanmean(torques):.3g} N m",
+                "model run": f"LiveModel, {cfg.drive_mode} drive, sample period {cfg.sample_period:g} s, blocks of "
+                             f"{cfg.block_duration:g} s, input delay as gear_model; {diverged} diverged blocks",
+                "discarded start": f"{args.discard:g} s"}
+    print("\n".join(summary_lines(res)))
+    if args.report:
+        path = write_report(res, args.report, title=f"Model versus rig: {Path(args.bag).name}, {args.model}")
+        print(f"report: {path}")
+    if args.json:
+        text = json.dumps(res.to_dict(), indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            Path(args.json).write_text(text)
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("validate-bag", help="the model driven by a bag's /rig/drive versus its measured "
+                              "signal: time and frequency domain verdicts, Markdown report with plots",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("bag", help="bag folder or .mcap file")
+    p.add_argument("--model", required=True, help="model: reference name (amt_two_speed, ...) or YAML path")
+    p.add_argument("--report", metavar="DIR", help="write DIR/report.md with PNG plots")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE ('-': stdout)")
+    p.add_argument("--measured-topic", default="/rig/measured", help="MeshStateBlock topic of the measurement")
+    p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
+    p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
+    p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
+    p.add_argument("--discard", type=float, default=0.5, help="seconds of start transient left out (default 0.5)")
+    g = p.add_argument_group("model run (default: the gear_model node's parameters)")
+    g.add_argument("--drive-mode", choices=("speed", "torque"))
+    g.add_argument("--brake-dof")
+    g.add_argument("--sample-period", type=float)
+    g.add_argument("--block-duration", type=float)
+    g.add_argument("--input-delay", type=float)
+    g.add_argument("--max-step", type=float)
+    g.add_argument("--steps-per-mesh-period", type=int)
+    g = p.add_argument_group("thresholds (default: docs/bags.md)")
+    g.add_argument("--min-correlation", type=float)
+    g.add_argument("--max-nrmse", type=float)
+    g.add_argument("--max-amplitude-error", type=float)
+    g.add_argument("--max-frequency-error", type=float)
+    g.add_argument("--min-coherence", type=float)
+    g.add_argument("--max-delay-s", type=float)
+    g.add_argument("--harmonics", type=int)
+    p.set_defaults(run=run)
