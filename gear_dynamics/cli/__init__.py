@@ -23,6 +23,7 @@ EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 COMMANDS = [
     "engine",        # validate, simulate
     "bag",           # bag info|play|export|recover|import-can
+    "validate_bag",  # validate-bag (model versus rig from a bag)
     "stability_map", # stability-map (analysis/stability_map.py format)
     "sweep",         # sweep (bifurcation diagrams on Dask)
     "lyapunov",      # lyapunov (exponents of a model, Benettin)
