@@ -7,10 +7,10 @@ transient of 0.3 s dropped), sampled every 2e-5 s (the suite's sample period), 0
 chaotic, period-17 with impacts at 12,000 rpm); plus the window of the gear_pair chaos case at
 64 samples per mesh cycle (its natural time unit). The arrays are contiguous copies, as the node's
 window buffer hands them over. Each: analyze_window (what the node calls per window) best of
-REPEATS and median, and the cost of each indicator, printed against the node's default hop
-(0.2 s). Target: a window takes under 10 % of the hop. The cores are shared: the best of the
-repeats is the cost of the code when it has a core (it is what the target is judged on, as
-bench_engine.py judges its best block); the median shows what the load around it adds.
+REPEATS: the median CPU time (what the analysis consumes; the target is judged on it) and the
+median wall time (what the other processes on the shared cores add), and the cost of each
+indicator, printed against the node's default hop (0.2 s). Target: a window's CPU time is under
+10 % of the hop.
 
     .venv/bin/python bench/bench_analyzer.py          # from the repo root, ~30 s
 """
@@ -77,27 +77,30 @@ def gear_pair_window():
 
 
 def timed(fn, repeats=REPEATS):
-    times = []
+    """(median CPU time, median wall time, result): CPU time is what the call itself consumed,
+    so another process taking the core meanwhile does not count against it; wall time does."""
+    cpu, wall = [], []
     out = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times), out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(cpu), statistics.median(wall), out
 
 
 def bench_case(label, ms, dt) -> float:
-    """Print one case's timings; returns the best window time as a fraction of the hop."""
+    """Print one case's timings; returns the median CPU time of a window as a fraction of the hop."""
     ms = type(ms)(*(np.ascontiguousarray(a) for a in (ms.time, ms.dte, ms.dte_rate, ms.force, ms.pinion_speed,
                                                       ms.gear_speed, ms.mesh_phase, ms.contact)))
     args = (ms.dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt)
     analyze_window(*args)                                    # warm-up (imports, scipy)
-    best, med, wa = timed(lambda: analyze_window(*args))
-    frac = best / HOP_S
+    cpu, wall, wa = timed(lambda: analyze_window(*args))
+    frac = cpu / HOP_S
     cycles = abs(ms.mesh_phase[-1] - ms.mesh_phase[0]) / 2 / math.pi
     print(f"\n{label}: {len(ms.dte)} samples, {cycles:.0f} mesh cycles; verdict: {wa.verdict_reason}")
-    print(f"  analyze_window: best {1e3 * best:.2f} ms = {frac:.1%} of the hop{'' if frac < TARGET else '  NOT MET'}; "
-          f"median {1e3 * med:.2f} ms = {med / HOP_S:.1%}")
+    print(f"  analyze_window: CPU {1e3 * cpu:.2f} ms = {frac:.1%} of the hop{'' if frac < TARGET else '  NOT MET'}; "
+          f"wall {1e3 * wall:.2f} ms = {wall / HOP_S:.1%}")
     sec = poincare_section(ms.mesh_phase, ms.dte, ms.dte_rate, dt)
     obs = sec.dte[-SECTION_POINTS_MAX:]
     scale = [np.ptp(ms.dte), np.ptp(ms.dte_rate)]
@@ -112,8 +115,8 @@ def bench_case(label, ms, dt) -> float:
     ]
     for name, fn in parts:
         fn()
-        b, m, _ = timed(fn, 7)
-        print(f"    {name:<34} best {1e3 * b:6.2f} ms, median {1e3 * m:6.2f} ms")
+        c, w, _ = timed(fn, 7)
+        print(f"    {name:<34} CPU {1e3 * c:6.2f} ms, wall {1e3 * w:6.2f} ms")
     return frac
 
 
@@ -127,7 +130,7 @@ def main():
              ("amt_two_speed 12000 rpm (SSI)", *amt_window(12000)),
              ("gear_pair fa 0.2 w 0.8 (chaotic)", *gear_pair_window())]
     worst = max(bench_case(*case) for case in cases)
-    print(f"\nslowest case (best of {REPEATS}): {worst:.1%} of the {HOP_S} s hop: target {TARGET:.0%} "
+    print(f"\nslowest case (median CPU time of {REPEATS}): {worst:.1%} of the {HOP_S} s hop: target {TARGET:.0%} "
           f"{'met' if worst < TARGET else 'NOT MET'}")
     return 0
 
