@@ -196,3 +196,31 @@ def test_silent_drive_heartbeat_stops_drive_and_reports_stale(tmp_path, ros_node
     last = max(stamp(m) for m in lis.drive) - t0
     # the last accepted frame: within the timeout after the last heartbeat (sent before stop_at)
     assert stop_at - 0.2 < last <= stop_at + 0.3 + 0.02
+
+
+def test_rig_simulator_publishes_the_measured_dte_of_a_perturbed_model(tmp_path, ros_node, ros_executor):
+    from gear_dynamics.nodes import topics
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    blocks = []
+    ros_node.create_subscription(MeshStateBlock, topics.MEASURED, blocks.append, topics.state_qos())
+    params = sim_params(tmp_path / "m.pty", profile="constant", speed_rpm=3000.0, publish_measured=True,
+                        measured_max_lag_s=60.0, noise_dte=1e-7)
+    with NodeProcess("rig_simulator", params=params) as sim:
+        t0 = profile_start(sim)
+        assert spin_until(ros_executor, lambda: len([b for b in blocks if b.mesh_name == "first"]) >= 10, 60), \
+            sim.log()
+        assert sim.alive()
+    first = sorted((b for b in blocks if b.mesh_name == "first"), key=lambda b: b.first_sample_index)
+    n = len(first[0].dte)
+    T = first[0].sample_period * n
+    assert {b.mesh_name for b in blocks} == {"first", "second"}
+    for b in first:
+        k = b.first_sample_index // n
+        assert b.first_sample_index == k * n                            # whole blocks, no gap inside
+        assert stamp(b) == pytest.approx(t0 + k * T, abs=2e-6)           # stamped on the profile's clock
+        assert b.source == b.SOURCE_SIMULATOR and b.model_name == "amt_two_speed+perturbed"
+        assert len(b.dte) == len(b.dte_rate) == len(b.mesh_force) == len(b.pinion_speed) == len(b.contact_state) == n
+        assert np.all(np.isfinite(b.dte)) and np.all(np.isfinite(b.mesh_force))
+        assert np.allclose(b.pinion_speed, 3000 * RPM, rtol=1e-9)       # kinematic: the rig's motor speed
+    idx = [b.first_sample_index for b in first]
+    assert idx == list(range(idx[0], idx[0] + n * len(idx), n))          # consecutive blocks
