@@ -12,7 +12,9 @@ job and tests use the same numbers:
 * **frequency domain** (:func:`frequency_domain`): both signals on the same uniform grid,
   Hann-windowed amplitude spectra (single-sided, amplitude-corrected); for each mesh
   harmonic h = 1..H at h x the mesh frequency (from the measured mesh phase), the peak
-  within +-2 bins in each spectrum: its frequency and amplitude, the relative amplitude
+  within +-2 bins in the measured spectrum and the model's within a quarter of the mesh
+  frequency of it: its frequency (parabola through the log amplitudes)
+  and its amplitude (the windowed DTFT at that frequency, free of scalloping), the relative amplitude
   error, the relative frequency error, and the magnitude-squared coherence (Welch, scipy)
   at that frequency. The comparison needs a steady operating point: when the pinion speed
   spreads by more than ``max_speed_spread`` (relative) the frequency verdicts are "n/a".
@@ -190,10 +192,20 @@ def time_domain(measured: Signal, model: Signal, th: Thresholds) -> tuple[TimeDo
     return res, t, np.vstack([a, b])
 
 
-def _peak(freq, amp, f0, half_width_bins=2):
+def _tone_amplitude(t: np.ndarray, x: np.ndarray, f: float) -> float:
+    """Amplitude of the component at frequency ``f`` (Hz): the Hann-windowed DTFT evaluated at f itself,
+    so a frequency between FFT bins is not read low (a bin's scalloping loss is up to 15 % with Hann)."""
+    w = np.hanning(len(x))
+    z = np.sum(w * (x - x.mean()) * np.exp(-2j * np.pi * f * (t - t[0])))
+    return float(2.0 * abs(z) / np.sum(w))
+
+
+def _peak(freq, amp, f0, half_width_hz=0.0):
+    """Frequency and bin amplitude of the largest peak within f0 +- max(half_width_hz, 2 bins)."""
     df = freq[1] - freq[0]
     i0 = int(round(f0 / df))
-    lo, hi = max(1, i0 - half_width_bins), min(len(amp) - 2, i0 + half_width_bins)
+    half = max(2, int(round(half_width_hz / df)))
+    lo, hi = max(1, i0 - half), min(len(amp) - 2, i0 + half)
     if hi < lo:
         return math.nan, math.nan
     k = lo + int(np.argmax(amp[lo:hi + 1]))
@@ -227,8 +239,12 @@ def frequency_domain(t: np.ndarray, measured: np.ndarray, model: np.ndarray, mes
         f0 = h * mesh_frequency
         if f0 >= freq[-1]:
             break
-        fa, aa = _peak(freq, am, f0)
-        fb, ab = _peak(freq, bm, f0)
+        fa, _ = _peak(freq, am, f0)
+        # the model's harmonic is searched within a quarter of the mesh frequency: a model whose
+        # frequency is off must show that error, not the leakage found next to the measured one
+        fb, _ = _peak(freq, bm, fa if np.isfinite(fa) else f0, 0.25 * mesh_frequency)
+        aa = _tone_amplitude(t, measured, fa) if np.isfinite(fa) else math.nan
+        ab = _tone_amplitude(t, model, fb) if np.isfinite(fb) else math.nan
         c = float(coh[int(np.argmin(np.abs(fc - fa)))]) if np.isfinite(fa) else math.nan
         hm = Harmonic(h, fa, fb, aa, ab, abs(ab - aa) / aa if aa > 0 else math.inf,
                       abs(fb - fa) / fa if fa > 0 else math.inf, c)
