@@ -287,6 +287,15 @@ def test_channels_follow_the_graph(ros_node):
                                           "topics": ["/live_view_test/*", "/diagnostics"]}) as lv:
         lv.wait_ready()
         asyncio.run(session(served_port(lv)))
+        assert lv.stop() == 0, lv.log()        # SIGINT: server stopped, clean exit
+
+
+def test_params_file_holds_every_default(repo_root):
+    import yaml
+
+    from gear_dynamics.nodes.parameters import yaml_defaults
+    assert yaml.safe_load((repo_root / "config" / "live_view.yaml").read_text()) == \
+        yaml_defaults(live_view.NODE_NAME, live_view.PARAMS)
 
 
 def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node):
