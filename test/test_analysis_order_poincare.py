@@ -1,10 +1,10 @@
 """Order spectrum on a synthetic run-up with known orders; Poincare sections of known functions and
 the period-2 response of the gear_pair engine model.
 
-The period-2 operating point was found by a scan of gear_pair over w = 0.4 .. 3.0 (step 0.1) at
-dynamic loads fa = 0.1 and 0.2 (300 periods of transient, 64 recorded, RK4 at 128 steps per period,
-the DTE sampled once per forcing period): fa = 0.2 gives period-2 at w = 1.1 and 1.2 (single-sided
-impacts), period-4 at w = 0.4, 0.9, 1.0 and no period at w = 0.7, 0.8 (docs/analysis.md).
+The period-2 operating point was found by a scan of gear_pair over the forcing frequency w at
+dynamic loads fa = 0.1 and 0.2 (300 periods of transient dropped, the DTE sampled once per forcing
+period; the scan and its output are in docs/analysis.md): fa = 0.2 gives period-2 at w = 1.0 .. 1.2
+(single-sided impacts), period-4 at w = 0.4 and 0.9 and no period (chaos) at w = 0.7 and 0.8.
 """
 import copy
 import math

@@ -281,6 +281,40 @@ def test_a_killed_analyzer_does_not_disturb_the_rest(rig, conditions):
         assert again.alive()
 
 
+def test_a_gap_restarts_the_window_and_warns(rig, conditions):
+    """Dropped samples (a jump in first_sample_index): no window spans the gap, diagnostics WARN
+    with the count, and the key-values carry it."""
+    arrays = conditions["no impact"]
+    half = len(arrays["dte"]) // 2 // BLOCK * BLOCK
+    first_part = {f: a[:half] for f, a in arrays.items()}
+    second_part = {f: a[half:] for f, a in arrays.items()}
+    with analyzer() as node:
+        node.wait_ready()
+        rig.wait_matched()
+        rig.publish(first_part)
+        rig.wait_for(lambda: rig.analyses, what="a window before the gap")
+        rig.index["mesh"] += 10 * BLOCK                   # ten blocks lost
+        gap_at = rig.index["mesh"]
+        t_gap = time.monotonic()
+        rig.publish(second_part)
+        rig.publish(second_part)
+        after = rig.wait_for(lambda: rig.analyses_of("mesh", gap_at, rig.index["mesh"]), what="a window after the gap")
+        spanning = rig.analyses_of("mesh", 0, rig.index["mesh"])
+        assert all(i0 >= gap_at or i0 + m.sample_count <= half for i0, m in spanning)
+        assert after
+        lv, message = rig.wait_for(lambda: next(((lv, msg) for t, lv, msg in list(rig.diagnostics)
+                                                 if t > t_gap and "input gap" in msg), None), what="the gap warning")
+        assert lv == WARN and f"{10 * BLOCK} samples dropped" in message
+        assert "window restarted (gap" in node.log()
+
+
+def test_the_shipped_params_file_starts_the_node_with_the_default_map(repo_root):
+    with NodeProcess("mesh_analyzer", params_file=repo_root / "config" / "mesh_analyzer.yaml") as node:
+        node.wait_ready()
+        assert "amt_two_speed.yaml: amt_two_speed/first, 22 bands" in node.log()
+        assert node.stop() == 0
+
+
 def test_bad_parameters_exit_2_with_one_line():
     with analyzer(hop=1.0) as node:          # hop longer than the window
         node.proc.wait(60)

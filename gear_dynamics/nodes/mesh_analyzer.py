@@ -8,8 +8,8 @@ analysed by ``gear_dynamics.analysis.window_analysis.analyze_window`` (statistic
 spectrum, Poincare section and period, 0-1 test, Lyapunov, contact regime, verdict) and published.
 A gap in ``first_sample_index`` restarts that mesh's window (counted in diagnostics).
 
-Diagnostics: OK regular without impact; WARN impacts (separation or back-side contact), input
-gaps, or no input for ``stale_after`` s; ERROR chaos, and ERROR ahead of time when the pinion
+Diagnostics: OK regular without impact; WARN impacts (separation or back-side contact), an input
+gap in the last GAP_WARN_S s, or no input for ``stale_after`` s; ERROR chaos, and ERROR ahead of time when the pinion
 speed (trend over the window) will enter an unstable band of the stability map within
 ``lookahead`` s (the map applies to windows of its own model and mesh).
 """
@@ -35,6 +35,7 @@ from gear_dynamics.nodes.runner import run_node
 
 NODE_NAME = "mesh_analyzer"
 LEVEL_OF_SEVERITY = {SEVERITY_OK: OK, SEVERITY_WARN: WARN, SEVERITY_ERROR: ERROR}
+GAP_WARN_S = 10.0      # a gap in the input keeps diagnostics at WARN this long (the counts stay in the values)
 
 PARAMS = (
     Param("window", 0.5, "length of the analysed window", unit="s", low=0.01, high=60.0),
@@ -122,7 +123,8 @@ class MeshAnalyzer(Node):
         self.sub = self.create_subscription(MeshStateBlock, topics.STATE, self.on_block, topics.state_qos())
         self.diag = Diagnostics(self, "mesh analysis")
         self.diag.set(OK, "waiting for /gear/state")
-        self.stale_timer = self.create_timer(0.5, self.check_input_age)
+        self.last_gap = None
+        self.health_timer = self.create_timer(0.5, self.refresh_health)   # stale input, gaps ageing out
 
     # -- callbacks ------------------------------------------------------------------------------
     def on_block(self, msg) -> None:
@@ -145,6 +147,8 @@ class MeshAnalyzer(Node):
             m.rejected += 1
             self.get_logger().warning(f"mesh {name!r}: block rejected: {err}")
             return
+        if reason == "gap":
+            self.last_gap = time.monotonic()
         if reason:
             self.get_logger().info(f"mesh {name!r}: window restarted ({reason}; {m.window.dropped_samples} "
                                    f"samples dropped so far)")
@@ -174,33 +178,35 @@ class MeshAnalyzer(Node):
         self.update_health(name, wa)
 
     def update_health(self, name: str, wa) -> None:
-        conditions = [(m.level, f"{n}: {m.condition}") for n, m in self.meshes.items() if m.analyses]
-        if self.band_condition:
-            conditions.append((ERROR, f"{self.band_condition[0]}: {self.band_condition[1]}"))
-        gaps = sum(m.window.gaps for m in self.meshes.values())
-        if gaps:
-            conditions.append((WARN, f"{gaps} input gaps ({sum(m.window.dropped_samples for m in self.meshes.values())}"
-                                     " samples dropped)"))
-        level = max((lv for lv, _ in conditions), default=OK)
-        message = "; ".join(text for lv, text in conditions if lv == level) or "no window analysed yet"
         m = self.meshes[name]
-        hop_s = self.p["hop"]
-        self.diag.set(level, message, **{
+        self.diag.update(**{
             f"{name}.verdict": wa.verdict_reason, f"{name}.regime": REGIME_NAMES[wa.contact_regime],
             f"{name}.poincare_period": wa.poincare_period, f"{name}.zero_one_k": wa.zero_one_test_k,
             f"{name}.lyapunov_1_per_s": wa.largest_lyapunov_exponent,
-            f"{name}.analysis_ms": 1e3 * m.analysis_s, f"{name}.analysis_fraction_of_hop": m.analysis_s / hop_s,
+            f"{name}.analysis_ms": 1e3 * m.analysis_s, f"{name}.analysis_fraction_of_hop": m.analysis_s / self.p["hop"],
             f"{name}.windows": m.analyses, f"{name}.gaps": m.window.gaps,
             f"{name}.dropped_samples": m.window.dropped_samples, f"{name}.rejected_blocks": m.rejected,
             "band": self.band_condition[1] if self.band_condition else "none"})
+        self.refresh_health()
 
-    def check_input_age(self) -> None:
-        if self.last_input is None:
-            return
-        age = time.monotonic() - self.last_input
-        self.diag.update(input_age_s=age)
-        if age > self.p["stale_after"] and self.diag.health.level < WARN:
-            self.diag.set(WARN, f"no /gear/state for {age:.1f} s")
+    def refresh_health(self) -> None:
+        """Level and message from every current condition: the worst level wins, its conditions are named."""
+        now = time.monotonic()
+        conditions = [(m.level, f"{n}: {m.condition}") for n, m in self.meshes.items() if m.analyses]
+        if self.band_condition:
+            conditions.append((ERROR, f"{self.band_condition[0]}: {self.band_condition[1]}"))
+        if self.last_gap is not None and now - self.last_gap < GAP_WARN_S:
+            gaps = sum(m.window.gaps for m in self.meshes.values())
+            dropped = sum(m.window.dropped_samples for m in self.meshes.values())
+            conditions.append((WARN, f"input gap: {gaps} so far, {dropped} samples dropped"))
+        if self.last_input is not None:
+            age = now - self.last_input
+            self.diag.update(input_age_s=age)
+            if age > self.p["stale_after"]:
+                conditions.append((WARN, f"no /gear/state for {age:.1f} s"))
+        level = max((lv for lv, _ in conditions), default=OK)
+        message = "; ".join(text for lv, text in conditions if lv == level) or "waiting for /gear/state"
+        self.diag.set(level, message)
 
 
 def main(args=None) -> int:
