@@ -293,6 +293,9 @@ def test_a_gap_restarts_the_window_and_warns(rig, conditions):
         rig.wait_matched()
         rig.publish(first_part)
         rig.wait_for(lambda: rig.analyses, what="a window before the gap")
+        bad = rig.Block(mesh_name="mesh", model_name="gear_pair", sample_period=DT,
+                        first_sample_index=rig.index["mesh"], dte=[0.0, 1.0], dte_rate=[0.0])
+        rig.pub.publish(bad)                               # arrays of different lengths: rejected
         rig.index["mesh"] += 10 * BLOCK                   # ten blocks lost
         gap_at = rig.index["mesh"]
         t_gap = time.monotonic()
@@ -306,6 +309,7 @@ def test_a_gap_restarts_the_window_and_warns(rig, conditions):
                                                  if t > t_gap and "input gap" in msg), None), what="the gap warning")
         assert lv == WARN and f"{10 * BLOCK} samples dropped" in message
         assert "window restarted (gap" in node.log()
+        assert "block rejected: block arrays differ in length" in node.log()
 
 
 def test_the_shipped_params_file_starts_the_node_with_the_default_map(repo_root):

@@ -132,14 +132,18 @@ class MeshAnalyzer(Node):
         if self.p["mesh"] and name != self.p["mesh"]:
             return
         self.last_input = time.monotonic()
+        sp = msg.sample_period
+        if not (sp > 0 and math.isfinite(sp)):
+            self.get_logger().warning(f"mesh {name!r}: block rejected: sample_period {sp!r}, expected > 0")
+            return
         m = self.meshes.get(name)
-        if m is None or not (msg.sample_period > 0):
-            if not (msg.sample_period > 0):
-                self.get_logger().warning(f"mesh {name!r}: sample_period {msg.sample_period!r} rejected: expected > 0")
-                return
-            n_window = max(2, round(self.p["window"] / msg.sample_period))
-            n_hop = max(1, round(self.p["hop"] / msg.sample_period))
-            m = self.meshes[name] = _Mesh(msg.model_name, SampleWindow(n_window, n_hop))
+        if m is None:
+            m = self.meshes[name] = _Mesh(msg.model_name, self.sample_window(sp))
+        elif m.window.sample_period is not None and abs(m.window.sample_period - sp) > 1e-9 * sp:
+            # a new sample period: a window of the same duration in the new samples
+            old, m.window = m.window, self.sample_window(sp)
+            m.window.gaps, m.window.dropped_samples, m.window.restarts = old.gaps, old.dropped_samples, old.restarts + 1
+            self.get_logger().info(f"mesh {name!r}: window restarted (sample period {old.sample_period!r} -> {sp!r})")
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         try:
             reason = m.window.push(msg.first_sample_index, stamp_ns, msg.sample_period, block_arrays(msg))
@@ -155,6 +159,11 @@ class MeshAnalyzer(Node):
         m.model = msg.model_name
         if m.window.hop_due():
             self.analyse(name, m)
+
+    def sample_window(self, sample_period: float) -> SampleWindow:
+        """A window of ``window`` s and a hop of ``hop`` s in samples of ``sample_period``."""
+        return SampleWindow(max(2, round(self.p["window"] / sample_period)),
+                            max(1, round(self.p["hop"] / sample_period)))
 
     def analyse(self, name: str, m: _Mesh) -> None:
         w = m.window.take()
