@@ -8,8 +8,8 @@ the highest rate with zero loss, and the CPU the recorder used. One run prints t
 The recorder runs as its own process (``python -m gear_dynamics.nodes.recorder``, the
 shipped defaults: 256 KiB chunks, 0.5 s flush), recording one topic. This process publishes
 ``gear_dynamics_msgs/MeshStateBlock`` messages of 8 kB (1000 float64 DTE samples; the other
-arrays empty), RELIABLE, depth 1000, on a fixed schedule (absolute deadlines, so a late
-message does not shift the rest), each carrying its sequence number in
+arrays empty), RELIABLE, KEEP_ALL (``--publisher-depth N``: KEEP_LAST N), on a fixed schedule
+(absolute deadlines, so a late message does not shift the rest), each carrying its sequence number in
 ``first_sample_index``. After the last message is acknowledged the recorder gets SIGINT, and
 the bag is read back with gear_dynamics.io.bag.BagReader: recorded = distinct sequence
 numbers found. CPU = the recorder's user+system time (/proc/PID/stat) over the publishing
@@ -38,7 +38,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run(rate: float, duration: float, node, workdir: Path) -> dict:
+def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int = 0) -> dict:
     from rclpy.duration import Duration
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
@@ -54,8 +54,14 @@ def run(rate: float, duration: float, node, workdir: Path) -> dict:
                             "-p", f"output:={bag}", "-p", f"topics:={topic}", "-p", "discovery_period:=0.2"],
                            env=env, cwd=REPO, stdout=log_file, stderr=subprocess.STDOUT, text=True,
                            start_new_session=True)
-    pub = node.create_publisher(MeshStateBlock, topic, QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                                                                  reliability=ReliabilityPolicy.RELIABLE))
+    # KEEP_ALL: a sample is never overwritten before the recorder acknowledged it (with KEEP_LAST a
+    # sample the DDS transport dropped is lost for good if its repair takes longer than the history
+    # lasts); the publisher then blocks instead, which the achieved rate shows
+    history = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+               if publisher_depth == 0 else
+               QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=publisher_depth,
+                          reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(MeshStateBlock, topic, history)
     end = time.monotonic() + 60
     while pub.get_subscription_count() == 0:
         if time.monotonic() > end or rec.poll() is not None:
@@ -117,6 +123,8 @@ def main() -> int:
     ap.add_argument("--ladder", type=float, nargs="*", default=[2000.0, 3000.0, 4000.0, 6000.0],
                     help="rates tried after the main run, each for --ladder-duration s")
     ap.add_argument("--ladder-duration", type=float, default=10.0)
+    ap.add_argument("--publisher-depth", type=int, default=0,
+                    help="publisher history: 0 = KEEP_ALL (default), N = KEEP_LAST with depth N")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
@@ -125,15 +133,16 @@ def main() -> int:
     work = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
     rows = []
     try:
-        rows.append(run(args.rate, args.duration, node, work))
+        rows.append(run(args.rate, args.duration, node, work, args.publisher_depth))
         for r in args.ladder:
-            rows.append(run(r, args.ladder_duration, node, work))
+            rows.append(run(r, args.ladder_duration, node, work, args.publisher_depth))
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         shutil.rmtree(work, ignore_errors=True)
-    print(f"recorder benchmark ({os.cpu_count()} cores; MeshStateBlock of {rows[0]['msg_bytes']} bytes, "
-          "RELIABLE depth 1000, one topic)")
+    hist = "KEEP_ALL" if args.publisher_depth == 0 else f"KEEP_LAST {args.publisher_depth}"
+    print(f"recorder benchmark ({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; MeshStateBlock of "
+          f"{rows[0]['msg_bytes']} bytes, RELIABLE {hist} publisher, one topic)")
     print(f"{'target/s':>9} {'achieved/s':>10} {'s':>5} {'published':>10} {'recorded':>9} {'lost':>6} "
           f"{'MB/s':>6} {'recorder CPU %':>15}")
     for r in rows:
