@@ -91,7 +91,10 @@ class Player:
         from gear_dynamics.io.bag.metadata import default_qos, qos_profile
         from gear_dynamics.io.bag.reader import message_class
         if self.context is None and not rclpy.ok():
-            rclpy.init()
+            from rclpy.signals import SignalHandlerOptions
+            # no rclpy signal handler: Ctrl-C raises KeyboardInterrupt here and the player stops
+            # between two messages, instead of publishing on a context shut down under it
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
             self._owns_context = True
         else:
             self._owns_context = False
