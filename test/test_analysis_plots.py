@@ -5,10 +5,10 @@ import sys
 
 import numpy as np
 import pytest
+from model_builders import oscillator
 
 from gear_dynamics.analysis.plots import amplitude_spectrum, mean_mesh_frequency, plot_mesh_response
 from gear_dynamics.model import RK4, Simulator
-from model_builders import oscillator
 
 
 def test_amplitude_spectrum_recovers_sinusoids():

@@ -1,10 +1,9 @@
 """Rolling-element bearings with clearance: energy and event location, against hand formulas."""
-import math
 
 import numpy as np
+from model_builders import build
 
 from gear_dynamics.model import RK4, DormandPrince, Simulator
-from model_builders import build
 
 K_B, N, CLEAR, Z, MASS = 1.0e10, 1.5, 10e-6, 8, 0.2
 

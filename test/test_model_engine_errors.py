@@ -7,11 +7,11 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from model_builders import oscillator
 
 from gear_dynamics.errors import ConfigError, IntegrationDivergedError
 from gear_dynamics.io.models import load_model
 from gear_dynamics.model import RK4, DormandPrince, Simulator, compile_model, parse_model
-from model_builders import oscillator
 
 GOOD = {"model": {"name": "m", "units": "SI"},
         "bodies": [{"name": "pinion", "inertia": 1e-3, "base_radius": 0.02},

@@ -3,9 +3,9 @@ import math
 
 import numpy as np
 import pytest
+from model_builders import build, oscillator, torsional_pair
 
 from gear_dynamics.model import RK4, DormandPrince, Simulator
-from model_builders import build, oscillator, torsional_pair
 
 
 def _fit_harmonic(t, x, w):
@@ -72,7 +72,7 @@ def test_undamped_unforced_pair_conserves_energy(backlash):
         assert {-1, 0, 1} <= set(np.unique(c).tolist())
         assert block.events > 50
     # the kernel's own bookkeeping agrees (model/energy.py)
-    from gear_dynamics.model.energy import energy_balance, kinetic_energy
+    from gear_dynamics.model.energy import energy_balance
     eb = energy_balance(model, block.states, block.time, float(e[0]))
     assert eb.max_deviation < 1e-6   # the accumulated power integrals carry the solver error too
 

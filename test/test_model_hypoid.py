@@ -14,7 +14,10 @@ from gear_dynamics.io.models import resolve_model_path
 from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
 from gear_dynamics.model.energy import energy_balance, kinetic_energy
 from gear_dynamics.model.road_load import (
-    Vehicle, cruising_shaft_speed, resistive_torque_coefficients, steady_torque,
+    Vehicle,
+    cruising_shaft_speed,
+    resistive_torque_coefficients,
+    steady_torque,
 )
 
 # The paper's stated numbers (section 3.1, eq. 14, Table 1 and the text of section 3.1/Fig. 9)

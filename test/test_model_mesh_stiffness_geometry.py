@@ -33,7 +33,7 @@ z = 19/48, m = 3.2 mm, alpha = 20 deg, b = 16 mm, E = 2.068e11 Pa, nu = 0.3. Its
 single/double-zone stiffness numbers could not be retrieved here (only page openings of the
 papers were accessible), so the comparison uses ISO 6336-1 on that pair.
 
-AMT paper pair (/work/shared/paper-amt-two-speed-helical.txt: z = 17/48, m_n = 2.5 mm,
+AMT paper pair (the two-speed AMT helical pair study: z = 17/48, m_n = 2.5 mm,
 beta = 17.08 deg, published mean 2.229e8 N/m, face width not given): order-of-magnitude
 check only, with an assumed 20 mm face width (not tuned).
 """
@@ -47,9 +47,9 @@ import pytest
 from scipy.integrate import quad
 
 from gear_dynamics.model.mesh_stiffness_geometry import (
+    SAINSOT_2004_COEFFICIENTS,
     GearPairGeometry,
     MeshStiffnessCurve,
-    SAINSOT_2004_COEFFICIENTS,
     fourier_eval,
     mesh_stiffness_at,
     mesh_stiffness_curve,
@@ -106,8 +106,10 @@ def test_tian_pair_against_iso6336_single_and_mesh_stiffness():
     k_pair_max = float(np.max(single_pair_stiffness_per_width(g, L))) * g.face_width_m
     dev_single = k_pair_max / k_single_iso - 1.0
     dev_mesh = c.mean_N_per_m / k_mesh_iso - 1.0
-    assert abs(dev_single) < 0.15, f"max single-pair stiffness {k_pair_max:.4g} vs ISO c'b {k_single_iso:.4g}: {dev_single:+.1%}"
-    assert abs(dev_mesh) < 0.15, f"mean mesh stiffness {c.mean_N_per_m:.4g} vs ISO c_gamma b {k_mesh_iso:.4g}: {dev_mesh:+.1%}"
+    assert abs(dev_single) < 0.15, (f"max single-pair stiffness {k_pair_max:.4g} vs ISO c'b {k_single_iso:.4g}: "
+                                    f"{dev_single:+.1%}")
+    assert abs(dev_mesh) < 0.15, (f"mean mesh stiffness {c.mean_N_per_m:.4g} vs ISO c_gamma b {k_mesh_iso:.4g}: "
+                                  f"{dev_mesh:+.1%}")
     # the single-contact zone of the mesh curve is the single-pair stiffness
     single_zone = c.stiffness_N_per_m[c.pairs_in_contact == 1]
     assert np.max(single_zone) == pytest.approx(k_pair_max, rel=0.01)

@@ -11,7 +11,6 @@ install/gear_dynamics_msgs, and install/setup.bash usable.
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest

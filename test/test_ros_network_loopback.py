@@ -47,7 +47,7 @@ def test_destination_parser_flags_multicast_and_lan():
         124 connect(5, {sa_family=AF_INET6, sin6_port=htons(80), inet_pton(AF_INET6, "2001:db8::1", &sin6_addr)}, 28) = 0
         124 sendto(14, "x", 1, 0, {sa_family=AF_INET, sin_port=htons(7411), sin_addr=inet_addr("192.0.2.2")}, 16) = 1
         124 bind(15, {sa_family=AF_INET, sin_port=htons(0), sin_addr=inet_addr("192.0.2.2")}, 16) = 0
-        ''')
+        ''')  # noqa: E501  (strace lines as strace prints them)
     dests = destinations(log)
     assert [str(a) for _, a in dests] == ["224.0.0.1", "127.0.0.1", "2001:db8::1", "192.0.2.2"]
     assert [str(a) for _, a in dests if not a.is_loopback] == ["224.0.0.1", "2001:db8::1", "192.0.2.2"]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import re
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 DELIMITER = "=" * 80
@@ -44,7 +44,7 @@ def _share(pkg: str) -> Path:
         raise SchemaError(f"interface package {pkg!r} is not installed (not in the ament index)") from None
 
 
-@lru_cache(maxsize=None)
+@cache
 def msg_text(type_name: str) -> str:
     """The ``.msg`` text of one type, as installed."""
     pkg, _, name = normalize(type_name).split("/")
@@ -71,7 +71,7 @@ def _field_types(text: str, pkg: str) -> list[str]:
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def message_definition(type_name: str) -> str:
     """The complete ``ros2msg`` definition of a type (the MCAP schema data rosbag2 writes)."""
     top = normalize(type_name)
@@ -90,7 +90,7 @@ def message_definition(type_name: str) -> str:
     return "\n".join(parts) + "\n"
 
 
-@lru_cache(maxsize=None)
+@cache
 def type_hash(type_name: str) -> str:
     """The ``RIHS01_<sha256>`` hash rosidl computed for the type (from its ``.json`` description)."""
     top = normalize(type_name)

@@ -1,7 +1,7 @@
 """The EV paper's dimensionless form and its mapping to SI, both ways.
 
-Three reference scales fix everything (table 1 of the EV paper,
-/work/shared/paper-ev-two-stage-transmission.txt):
+Three reference scales fix everything (table 1 of the EV paper; see
+docs/models/ev_two_stage.md):
 
 * ``length_m``  b_c, the half backlash (the paper: "backlash half-width b_m = 1.0
   (normalized)"),

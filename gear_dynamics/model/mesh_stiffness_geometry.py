@@ -9,7 +9,7 @@ Method (potential energy / "energy method")
 Each tooth is a non-uniform cantilever beam in the transverse section, built in at the
 base circle (Yang & Lin 1987; Tian 2004), loaded at the contact point by the mesh force
 along the line of action. Per tooth pair the compliances add in series exactly as in the
-EV paper (/work/shared/paper-ev-two-stage-transmission.txt, its K_m formula)::
+EV paper (the two-stage helical EV transmission study, its K_m formula)::
 
     1/k_pair = 1/k_h + sum_{c = pinion, gear} (1/k_a,c + 1/k_b,c + 1/k_f,c + 1/k_s,c)
 
@@ -98,7 +98,7 @@ Reference pair of the AMT paper (z = 17/48, m_n = 2.5 mm, alpha_n = 20 deg,
 beta = 17.08 deg; face width not given, ASSUMED 20 mm; bores assumed 0.5 r_f; E = 2.068e11,
 nu = 0.3); published mean 2.229e8 N/m, amplitude 0.82e8 N/m. Produced by::
 
-    cd /work/main && PYTHONPATH=. /tmp/probe/.venv/bin/python -c "from gear_dynamics.model.mesh_stiffness_geometry import *; \
+    .venv/bin/python -c "from gear_dynamics.model.mesh_stiffness_geometry import *; \
 g = GearPairGeometry(module_m=2.5e-3, teeth_pinion=17, teeth_gear=48, face_width_m=20e-3, \
 helix_angle_deg=17.08); c = mesh_stiffness_curve(g); k0, a, b = c.fourier(1); \
 print(c.contact_ratio_transverse, c.contact_ratio_overlap, c.mean_N_per_m, (a[0]**2+b[0]**2)**0.5)"
@@ -111,8 +111,8 @@ the published amplitude 0.82e8 N/m (37 % of the mean) is larger than the slice m
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
