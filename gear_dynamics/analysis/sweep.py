@@ -54,6 +54,9 @@ class SweepSettings:
     mesh: str | None = None              # mesh whose DTE is recorded (default: the first)
     line: int = 0
     overrides: tuple = ()                # ((path, value), ...) set on the model before the parameter
+    max_dt: float = math.inf             # RK4 step cap (time units): more steps per period when T/steps exceeds it
+    rigid_start: bool = True             # fresh starts: initial velocities scaled to the speed drive's value
+    linked: tuple = ()                   # ((path, xs, ys), ...): path set to interp(value, xs, ys) at each point
 
     def validate(self, source: str = "sweep") -> None:
         if self.direction not in DIRECTIONS:
@@ -140,6 +143,22 @@ def _start_state(sim, spec, carried, w_new):
     return state
 
 
+def _scale_to_speed_drive(model, state) -> None:
+    """Scale every initial velocity by (speed drive value / its DOF's initial velocity).
+
+    A model's initial conditions are rigid rolling at one speed (the reference models are); a sweep
+    of the prescribed speed then starts each point rolling rigidly at its own speed instead of with
+    the drive DOF alone jumped to it (an impulsive start that excites the stiff bearing modes).
+    """
+    spec, n = model.spec, model.n_dof
+    for d in spec.drives:
+        if d.mode == "speed":
+            v0 = state.y[n + spec.dof_index(d.dof)]
+            if v0 != 0 and math.isfinite(d.value):
+                state.y[n:2 * n] *= d.value / v0
+            return
+
+
 def simulate_point(data: dict, source: str, settings: SweepSettings, value: float, carried=None,
                    keep_dte: bool = False):
     """Integrate one sweep point; returns (PointResult without direction/index, (final SimState, w)).
@@ -151,19 +170,34 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
 
     values = dict(settings.overrides)
     values[settings.parameter] = float(value)
+    for path, xs, ys in settings.linked:
+        values[path] = float(np.interp(float(value), xs, ys))
     model = compiled_with(data, source, values)
     spec = model.spec
     mesh = settings.mesh or spec.meshes[0].name
     y = model.initial_state() if carried is None else carried[0].y
     drives = np.array([d.value for d in spec.drives], dtype=float)
     w = mesh_frequency(model, y, drives, mesh)
+    if not w > 0 and carried is None and spec.solver.get("dt"):
+        # a model that starts at rest (torque-driven, no initial speed): spin it up with its own
+        # step first, for as many of its own mesh periods as the transient, to have a mesh period
+        dt0 = float(spec.solver["dt"])
+        n0 = int(spec.solver.get("steps_per_mesh_period") or settings.steps_per_period)
+        spin = Simulator(model, RK4(dt0), sample_period=dt0 * n0)
+        first = spin.initial_state()
+        spin.advance(first, max(1, settings.transient_periods) * n0 * dt0)
+        carried = (first, 0.0)
+        w = mesh_frequency(model, first.y, drives, mesh)
     if not (w > 0 and math.isfinite(w)):
         raise ConfigError(source, settings.parameter, value,
                           f"a value at which mesh {mesh} turns (mesh frequency {w!r})")
     period = 2 * math.pi / w
-    dt = period / settings.steps_per_period
+    steps = max(int(settings.steps_per_period), int(math.ceil(period / settings.max_dt - 1e-9)))
+    dt = period / steps
     rec = Simulator(model, RK4(dt), sample_period=dt)
     state = _start_state(rec, spec, carried, w)
+    if carried is None and settings.rigid_start:
+        _scale_to_speed_drive(model, state)
     if settings.transient_periods > 0:
         # samples once per mesh period only: the transient is dropped
         skip = Simulator(model, RK4(dt), sample_period=period)

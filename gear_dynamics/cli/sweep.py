@@ -40,6 +40,8 @@ def register(sub) -> None:
     s.add_argument("--transient-periods", type=int, default=300, help="mesh periods dropped per point")
     s.add_argument("--record-periods", type=int, default=100, help="mesh periods kept per point")
     s.add_argument("--steps-per-period", type=int, default=64, help="RK4 steps per mesh period")
+    s.add_argument("--max-dt", type=float, default=math.inf,
+                   help="RK4 step cap (model time units); more steps per period where T/steps exceeds it")
     s.add_argument("--mesh", default=None, help="mesh to record (default: the first)")
     s.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                    help="fix another model value first (repeatable), e.g. drives[motor].mode=speed")
@@ -79,7 +81,7 @@ def run(args) -> int:
     overrides = tuple(parse_assignment(item) for item in args.set)
     settings = sw.SweepSettings(args.parameter, _values(args), args.direction, not args.independent,
                                 args.transient_periods, args.record_periods, args.steps_per_period,
-                                args.mesh, 0, overrides)
+                                args.mesh, 0, overrides, args.max_dt)
     if args.workers < 0:
         raise ConfigError("sweep", "--workers", args.workers, "an integer >= 0")
     prefix = Path(args.output)
