@@ -27,7 +27,8 @@ def check_writable(path: str | os.PathLike, flag: str) -> Path:
 
     Checks, without creating the target: the parent directory exists, is a directory and
     is writable (a temporary file is created and removed there), and the target itself is
-    not a directory.
+    not a directory or another non-regular file (a device such as /dev/null would be
+    replaced by the atomic rename).
     """
     target = Path(path)
     if str(path) == "" or target.name in ("", ".", ".."):
@@ -39,6 +40,9 @@ def check_writable(path: str | os.PathLike, flag: str) -> Path:
         raise OutputError(flag, target, f"{parent} is not a directory")
     if target.is_dir():
         raise OutputError(flag, target, "it is a directory")
+    if target.exists() and not target.is_file():
+        # a device, FIFO or socket: the rename would replace it (as root, /dev/null itself)
+        raise OutputError(flag, target, "it exists and is not a regular file")
     try:
         fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=parent)
     except OSError as exc:

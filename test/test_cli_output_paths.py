@@ -1,0 +1,84 @@
+"""io.output_paths: outputs checked before a run, written atomically, failures one line with exit 2."""
+import errno
+import os
+
+import numpy as np
+import pytest
+
+from gear_dynamics.errors import GearDynamicsError, OutputError
+from gear_dynamics.io.output_paths import atomic_write, check_writable
+
+
+def test_check_writable_returns_the_target_and_creates_nothing(tmp_path):
+    target = check_writable(tmp_path / "run.npz", "--output")
+    assert target == tmp_path / "run.npz"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("make, reason", [
+    (lambda d: d / "no" / "run.npz", "does not exist"),
+    (lambda d: d, "it is a directory"),
+    (lambda d: "/dev/null", "not a regular file"),
+    (lambda d: "/proc/run.npz", "cannot write"),
+    (lambda d: "", "expected a file name"),
+])
+def test_check_writable_refuses_with_the_flag_and_the_path(tmp_path, make, reason):
+    path = make(tmp_path)
+    with pytest.raises(OutputError) as info:
+        check_writable(path, "--plot")
+    msg = str(info.value)
+    assert msg.startswith(f"--plot {path}") and reason in msg
+    assert isinstance(info.value, GearDynamicsError) and "\n" not in msg
+
+
+def test_a_parent_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="is not a directory"):
+        check_writable(tmp_path / "file" / "run.npz", "--output")
+
+
+def test_atomic_write_replaces_the_target_only_when_complete(tmp_path):
+    target = tmp_path / "data.bin"
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with atomic_write(target, "--output") as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError("writer crashed")
+    assert target.read_bytes() == b"old"                 # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.bin"]   # no temporary left
+    with atomic_write(target, "--output") as tmp:
+        assert tmp.parent == tmp_path and tmp.suffix == ".bin" and tmp != target
+        tmp.write_bytes(b"new")
+        assert target.read_bytes() == b"old"             # not visible before the block ends
+    assert target.read_bytes() == b"new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.bin"]
+    mode = target.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o666 & ~umask                        # not mkstemp's 0600
+
+
+def test_an_os_error_while_writing_is_an_output_error(tmp_path):
+    target = tmp_path / "run.npz"
+    with pytest.raises(OutputError) as info:
+        with atomic_write(target, "--output"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert str(info.value) == f"--output {target}: cannot write (No space left on device)"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_write_failure_after_the_run_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    """The results are printed, then the write fails (disk full): one 'error:' line, exit 2, no
+    traceback, no 'written' claim and no partial file."""
+    from gear_dynamics.cli import main
+
+    def disk_full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(np, "savez_compressed", disk_full)
+    out = tmp_path / "run.npz"
+    code = main(["simulate", "gear_pair", "--duration", "6.283185307179586", "--quiet", "--output", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert "DTE mean" in captured.out and "written" not in captured.out
+    assert captured.err.strip() == f"error: --output {out}: cannot write (No space left on device)"
+    assert list(tmp_path.iterdir()) == []
