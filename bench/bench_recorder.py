@@ -72,6 +72,8 @@ def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int 
     size = len(serialize_message(msg))
     n_total = int(rate * duration)
     period = 1.0 / rate
+    from rclpy._rclpy_pybind11 import RCLError
+    blocked = 0
     cpu0 = cpu_seconds(rec.pid)
     t0 = time.monotonic()
     for i in range(n_total):
@@ -80,7 +82,14 @@ def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int 
         if delay > 0:
             time.sleep(delay)
         msg.first_sample_index = i
-        pub.publish(msg)
+        while True:
+            try:
+                pub.publish(msg)
+                break
+            except RCLError:
+                # KEEP_ALL history full for longer than DDS's max blocking time (100 ms): the
+                # recorder is behind; publish again (the achieved rate shows the throttling)
+                blocked += 1
     t_pub = time.monotonic() - t0
     pub.wait_for_all_acked(Duration(seconds=30))
     time.sleep(0.5)
@@ -113,7 +122,8 @@ def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int 
     shutil.rmtree(bag, ignore_errors=True)
     return {"rate": rate, "duration": duration, "published": n_total, "recorded": len(seen),
             "lost": n_total - len(seen), "achieved_rate": n_total / t_pub, "cpu_percent": 100.0 * cpu / wall,
-            "msg_bytes": size, "mb_per_s": size * n_total / t_pub / 1e6, "bag_mb": bag_bytes / 1e6}
+            "msg_bytes": size, "mb_per_s": size * n_total / t_pub / 1e6, "bag_mb": bag_bytes / 1e6,
+            "blocked": blocked}
 
 
 def main() -> int:
@@ -144,10 +154,10 @@ def main() -> int:
     print(f"recorder benchmark ({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; MeshStateBlock of "
           f"{rows[0]['msg_bytes']} bytes, RELIABLE {hist} publisher, one topic)")
     print(f"{'target/s':>9} {'achieved/s':>10} {'s':>5} {'published':>10} {'recorded':>9} {'lost':>6} "
-          f"{'MB/s':>6} {'recorder CPU %':>15}")
+          f"{'MB/s':>6} {'recorder CPU %':>15} {'blocked':>8}")
     for r in rows:
         print(f"{r['rate']:9.0f} {r['achieved_rate']:10.1f} {r['duration']:5.0f} {r['published']:10d} "
-              f"{r['recorded']:9d} {r['lost']:6d} {r['mb_per_s']:6.2f} {r['cpu_percent']:15.1f}")
+              f"{r['recorded']:9d} {r['lost']:6d} {r['mb_per_s']:6.2f} {r['cpu_percent']:15.1f} {r['blocked']:8d}")
     main_run = rows[0]
     ok = main_run["lost"] == 0
     print(f"main run: {main_run['rate']:.0f} msg/s x {main_run['duration']:.0f} s: published {main_run['published']}"
