@@ -9,6 +9,8 @@ can_bridge:
     channel: ''
     # CAN bit rate (slcan sets it on the adapter; socketcan takes the interface's) [bit/s]
     bitrate: 500000
+    # slcan serial reading: buffered (all waiting bytes per call, gear_dynamics.io.slcan) or python-can (its stock one byte per call) (one of: buffered, python-can)
+    slcan_reader: buffered
     # wait after opening the slcan serial port before the first command (python-can's default 2 s suits slow USB adapters; a pty needs none) [s]
     slcan_sleep_after_open: 0.05
     # DBC file of the rig ('' = the package's config/rig.dbc)

@@ -130,12 +130,18 @@ def test_rig_sim_cli_turns_flags_into_ros_parameters():
                                    "-p", "noise_seed:=4"]
 
 
-def test_rig_sim_cli_bad_value_is_one_line_exit_2(tmp_path, repo_root):
+@pytest.mark.parametrize("flags, line", [
+    (["--speed-rpm", "30000"],
+     "error: node rig_simulator: parameter speed_rpm = 30000.0: expected a number in [-15000, 15000] rpm"),
+    (["--measured-model", "no_such_model"], "no_such_model.yaml: <file> = "),
+])
+def test_rig_sim_cli_bad_value_is_one_line_exit_2(tmp_path, repo_root, flags, line):
     import subprocess
     import sys
-    r = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "rig-sim", "--speed-rpm", "30000",
-                        "--pty-link", str(tmp_path / "x.pty")], capture_output=True, text=True, timeout=60,
-                       cwd=repo_root)
+    link = tmp_path / "x.pty"
+    r = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "rig-sim", *flags, "--pty-link", str(link)],
+                       capture_output=True, text=True, timeout=60, cwd=repo_root)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == [
-        "error: node rig_simulator: parameter speed_rpm = 30000.0: expected a number in [-15000, 15000] rpm"]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and line in lines[0], r.stderr
+    assert not link.exists() and not link.is_symlink()          # refused before the pty was made

@@ -99,3 +99,33 @@ def test_closing_the_adapter_fails_the_host_read(adapter):
             bus.shutdown()
         except can.CanError:
             pass
+
+
+@pytest.mark.parametrize("reader", ["python-can", "buffered"])
+def test_buffered_host_reads_what_python_can_reads(tmp_path, reader):
+    from gear_dynamics.io.slcan import buffered_slcan_bus
+    a = SlcanAdapter(tmp_path / f"{reader}.pty")
+    try:
+        if reader == "buffered":
+            bus = buffered_slcan_bus(a.channel, bitrate=500000, sleep_after_open=0.0)
+        else:
+            bus = can.Bus(interface="slcan", channel=a.channel, bitrate=500000, sleep_after_open=0.0)
+        assert wait_for(lambda: a.is_open)
+        for i in range(300):                       # written faster than read: many lines per chunk
+            a.send(0x100 + i % 7, bytes([i % 256]) * (i % 9))
+            if i == 150:
+                a.send_raw(b"t12\r")                 # python-can's parser fails on this line
+        got, errors = [], 0
+        while len(got) < 300:
+            try:
+                m = bus.recv(2.0)
+            except (ValueError, IndexError):
+                errors += 1
+                continue
+            assert m is not None, len(got)
+            got.append((m.arbitration_id, bytes(m.data)))
+        assert got == [(0x100 + i % 7, bytes([i % 256]) * (i % 9)) for i in range(300)]
+        assert errors == 1
+        bus.shutdown()
+    finally:
+        a.close()

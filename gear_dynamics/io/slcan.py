@@ -333,3 +333,47 @@ class SlcanAdapter:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+# ----------------------------------------------------------------------------- host side
+
+def buffered_slcan_bus(channel: str, bitrate: int = 500000, sleep_after_open: float = 0.05, **kwargs):
+    """python-can's slcan bus reading the serial line in chunks instead of one byte per call.
+
+    python-can's ``slcanBus._read`` reads one byte per ``serial.read(1)`` (a system call and a
+    select each), which caps a host at a few thousand frames/s of CPU. This subclass reads all
+    waiting bytes at once, hands python-can the first complete line and queues the rest in the
+    bus's own line queue (``_recv_internal`` takes queued lines first), so framing, parsing and
+    errors stay python-can's. bench/bench_can.py compares both.
+    """
+    from can.interfaces.slcan import slcanBus
+
+    class BufferedSlcanBus(slcanBus):
+        def _read(self, timeout):
+            import serial
+            deadline = serial.Timeout(timeout)
+            port = self.serialPortOrig
+            while True:
+                try:
+                    chunk = port.read(max(1, port.in_waiting))
+                except (OSError, serial.SerialException) as err:
+                    from can.exceptions import CanOperationError
+                    raise CanOperationError(f"Could not read from serial device: {err}") from err
+                if chunk:
+                    self._buffer.extend(chunk)
+                    lines = []
+                    start = 0
+                    buf = self._buffer
+                    for i, b in enumerate(buf):
+                        if b == 0x0D or b == 0x07:          # CR ends a line, BEL is an error reply
+                            lines.append(buf[start:i + 1].decode(errors="replace"))
+                            start = i + 1
+                    if lines:
+                        del buf[:start]
+                        for line in lines[1:]:
+                            self._queue.put(line)
+                        return lines[0]
+                if deadline.expired():
+                    return None
+
+    return BufferedSlcanBus(channel=channel, bitrate=bitrate, sleep_after_open=sleep_after_open, **kwargs)

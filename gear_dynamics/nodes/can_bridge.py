@@ -32,7 +32,7 @@ from gear_dynamics.io.can_codec import (
     RigDatabase,
     RigMonitor,
 )
-from gear_dynamics.io.slcan import default_pty_link
+from gear_dynamics.io.slcan import buffered_slcan_bus, default_pty_link
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
@@ -47,6 +47,8 @@ PARAMS = [
           "/tmp/gear_dynamics_rig_<ROS_DOMAIN_ID>.pty"),
     Param("bitrate", 500000, "CAN bit rate (slcan sets it on the adapter; socketcan takes the interface's)",
           "bit/s", low=10000, high=1000000),
+    Param("slcan_reader", "buffered", "slcan serial reading: buffered (all waiting bytes per call, "
+          "gear_dynamics.io.slcan) or python-can (its stock one byte per call)", choices=("buffered", "python-can")),
     Param("slcan_sleep_after_open", 0.05, "wait after opening the slcan serial port before the first command "
           "(python-can's default 2 s suits slow USB adapters; a pty needs none)", "s", low=0.0, high=10.0),
     Param("dbc_path", "", "DBC file of the rig ('' = the package's config/rig.dbc)"),
@@ -77,10 +79,12 @@ def ros_time(t: float):
     return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
-def open_bus(interface: str, channel: str, bitrate: int, sleep_after_open: float):
+def open_bus(interface: str, channel: str, bitrate: int, sleep_after_open: float, slcan_reader: str = "buffered"):
     """A python-can bus for the bridge's parameters (raises on failure)."""
     import can
     if interface == "slcan":
+        if slcan_reader == "buffered":
+            return buffered_slcan_bus(channel, bitrate=bitrate, sleep_after_open=sleep_after_open)
         return can.Bus(interface="slcan", channel=channel, bitrate=bitrate, sleep_after_open=sleep_after_open)
     if interface == "virtual":
         return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
@@ -164,7 +168,8 @@ class CanBridge(Node):
     # -- bus ownership -------------------------------------------------------------------------------
     def _open(self) -> bool:
         try:
-            bus = open_bus(self.p["interface"], self.channel, self.p["bitrate"], self.p["slcan_sleep_after_open"])
+            bus = open_bus(self.p["interface"], self.channel, self.p["bitrate"], self.p["slcan_sleep_after_open"],
+                           self.p["slcan_reader"])
         except Exception as err:            # SerialException, CanInitializationError, OSError, ...
             self.bus_error = f"{type(err).__name__}: {err}"
             return False

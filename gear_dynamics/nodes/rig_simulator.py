@@ -297,6 +297,8 @@ class RigSimulator(Node):
         self.measured_blocks = self.measured_skipped = 0
         self.measured_lag = 0.0
         self._running = True
+        # built before the pty exists: a bad model stops the node without leaving a link behind
+        self.stream = self._measured_stream() if p["publish_measured"] else None
 
         self.diag = Diagnostics(self, "rig simulator")
         self._open_bus()
@@ -311,7 +313,6 @@ class RigSimulator(Node):
         self.create_timer(self.tick, self.on_tick)
         self.create_timer(1.0, self.on_health)
 
-        self.measured = None
         if p["publish_measured"]:
             from gear_dynamics_msgs.msg import MeshStateBlock
             self._MeshStateBlock = MeshStateBlock
@@ -389,7 +390,9 @@ class RigSimulator(Node):
         if n % self._every["DriveMotorStatus"] == 0:
             lo, hi = self.db.signal_range("DriveMotorStatus", "MotorTorque")
             mt = min(max(sp.motor_torque + p["rig_inertia"] * self.motor.acceleration(), lo), hi)
-            self._send(self.encoder.encode("DriveMotorStatus", {"MotorSpeed": w / RPM, "MotorTorque": mt}, now))
+            slo, shi = self.db.signal_range("DriveMotorStatus", "MotorSpeed")
+            rpm = min(max(w / RPM, slo), shi)    # 15000 rpm / RPM * RPM may round a hair beyond the DBC range
+            self._send(self.encoder.encode("DriveMotorStatus", {"MotorSpeed": rpm, "MotorTorque": mt}, now))
         if n % self._every["BrakeStatus"] == 0:
             bt = brake_torque(sp.brake_torque, w, p["brake_c0"], p["brake_c1"])
             cmd = self.latest_command
@@ -405,22 +408,27 @@ class RigSimulator(Node):
             self._send(self.encoder.heartbeat("Brake", NMT_OPERATIONAL, now))
 
     # -- measured DTE --------------------------------------------------------------------------------
-    def _measured_loop(self) -> None:
+    def _measured_stream(self) -> MeasuredStream:
+        """The measured-DTE stream the parameters describe; a bad model is a ConfigError at start."""
         p = self.p
         try:
-            stream = MeasuredStream(p["measured_model"], self.profile, p["motor_time_constant"],
-                                    drive=p["measured_drive"], stiffness_error=p["stiffness_error"],
-                                    damping_error=p["damping_error"], noise_dte=p["noise_dte"],
-                                    seed=p["noise_seed"], block_s=p["measured_block_s"],
-                                    steps_per_mesh_period=p["steps_per_mesh_period"],
-                                    decimation=p["measured_decimation"])
-        except Exception as err:
-            self.get_logger().error(f"measured DTE off: {type(err).__name__}: {err}")
-            self.diag.set(WARN, f"measured DTE off: {err}")
-            return
+            return MeasuredStream(p["measured_model"], self.profile, p["motor_time_constant"],
+                                  drive=p["measured_drive"], stiffness_error=p["stiffness_error"],
+                                  damping_error=p["damping_error"], noise_dte=p["noise_dte"],
+                                  seed=p["noise_seed"], block_s=p["measured_block_s"],
+                                  steps_per_mesh_period=p["steps_per_mesh_period"],
+                                  decimation=p["measured_decimation"])
+        except ConfigError:
+            raise
+        except (ValueError, KeyError) as err:      # e.g. a perturbation the model's validation refuses
+            raise ConfigError(f"node {NODE_NAME}", "parameter measured_model", p["measured_model"],
+                              f"a model the perturbed kinematic run accepts ({err})") from None
+
+    def _measured_loop(self) -> None:
+        p = self.p
+        stream = self.stream
         self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
                                f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block")
-        index = {m: 0 for m in stream.meshes}
         while self._running:
             k_wall = int((time.time() - self.t0) / stream.block_s)   # blocks whose end has passed
             if stream.k >= k_wall:
@@ -429,9 +437,7 @@ class RigSimulator(Node):
             lag = (k_wall - stream.k) * stream.block_s
             if lag > p["measured_max_lag_s"]:
                 self.measured_skipped += k_wall - 1 - stream.k
-                stream.skip_to(k_wall - 1)
-                for m in index:
-                    index[m] = stream.k * stream.samples_per_block
+                stream.skip_to(k_wall - 1)       # first_sample_index jumps too: the gap shows it
             self.measured_lag = lag
             try:
                 k, ta, out = stream.next_block()
