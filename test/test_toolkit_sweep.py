@@ -158,3 +158,24 @@ def test_carried_state_shows_the_coexisting_branches_an_independent_sweep_misses
     for v in vals:
         assert f_up[v].dte_max == f_down[v].dte_max      # independent points do not depend on the order
     assert math.isclose(f_up[vals[-1]].dte_max, up[vals[-1]].dte_max, rel_tol=1e-3)
+
+
+def test_speed_sweep_writes_a_stability_map_mesh_analyzer_can_read(tmp_path, capsys):
+    """A prescribed-speed sweep of amt_two_speed: the map's bands cover the swept pinion speeds and carry
+    each point's regime and verdict (read back with the analyzer's reader)."""
+    from gear_dynamics.analysis.stability_map import read_stability_map
+    prefix = tmp_path / "amt"
+    rc = cli_main(["sweep", "amt_two_speed", "--set", "drives[motor].mode=speed", "--parameter",
+                   "drives[motor].value", "--values", "400,600,800", "--independent", "--direction", "forward",
+                   "--transient-periods", "60", "--record-periods", "40", "--workers", "0", "--quiet", "--json",
+                   "--output", str(prefix)])
+    summary = json.loads(capsys.readouterr().out)
+    assert rc == 0 and summary["files"]["stability_map"] == f"{prefix}_stability.yaml"
+    smap = read_stability_map(f"{prefix}_stability.yaml")
+    assert smap.model == "amt_two_speed" and smap.mesh == "first"
+    data = np.load(f"{prefix}.npz")
+    np.testing.assert_allclose(data["pinion_speed"], [400.0, 600.0, 800.0], rtol=1e-9)   # prescribed speed
+    for speed, verdict in zip(data["pinion_speed"], data["verdict"]):
+        band = smap.lookup(speed)
+        assert band is not None and band.verdict == {0: "unknown", 1: "stable", 2: "unstable"}[int(verdict)]
+    assert smap.bands[0].low == pytest.approx(400.0) and smap.bands[-1].high == pytest.approx(800.0)
