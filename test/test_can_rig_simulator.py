@@ -133,7 +133,7 @@ def test_rig_sim_cli_turns_flags_into_ros_parameters():
 @pytest.mark.parametrize("flags, line", [
     (["--speed-rpm", "30000"],
      "error: node rig_simulator: parameter speed_rpm = 30000.0: expected a number in [-15000, 15000] rpm"),
-    (["--measured-model", "no_such_model"], "no_such_model.yaml: <file> = "),
+    (["--measured-model", "no_such_model"], "'no_such_model': expected"),
 ])
 def test_rig_sim_cli_bad_value_is_one_line_exit_2(tmp_path, repo_root, flags, line):
     import subprocess
