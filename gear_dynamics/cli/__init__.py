@@ -30,6 +30,7 @@ COMMANDS = [
     "continuation",  # continuation (periodic branches, Floquet stability)
     "multiscale",    # multiscale (EV paper primary resonance with delayed gains)
     "chaos",         # chaos (series indicators of a CSV column or a bag topic)
+    "reproduce",     # reproduce NAME (the papers' studies -> docs/reproduction/NAME.md)
     "sweep",         # sweep (bifurcation diagrams on Dask)
 ]
 
