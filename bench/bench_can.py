@@ -1,7 +1,7 @@
 """The rig's CAN path, measured in one run: decode throughput and both latencies.
 
     export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=11
-    .venv/bin/python bench/bench_can.py                      # about 40 s
+    .venv/bin/python bench/bench_can.py                      # about a minute
     .venv/bin/python bench/bench_can.py --frames 200000 --load-s 8 --latency-n 1000
 
 1. Decode throughput in this process: RigMonitor.feed (what can_bridge runs per frame: DLC,
@@ -9,17 +9,21 @@
    next to cantools' bare ``Message.decode`` of the same frames (the codec's overhead).
 2. The bridge at full load: can_bridge as its own process on a slcan pty this script plays
    (gear_dynamics.io.slcan.SlcanAdapter); valid drive/brake/heartbeat frames are written as fast
-   as the pty takes them, and the bridge's decoded rate is read from its /diagnostics counters
-   (rx_frames over the wall time between two reports), with and without the raw-frame topics
-   (publish_raw). Frames the pty could not take are counted, not retried. For scale: a
-   500 kbit/s CAN bus carries at most about 4,000 8-byte frames/s (~125 bits each with
-   stuffing).
+   as the pty takes them (a refused frame is offered again, counted as refused), and the bridge's
+   decoded rate is read from its /diagnostics counters (rx_frames over the wall time between
+   reports) and per CPU-second the bridge process used (/proc/PID/stat: less sensitive to a
+   machine shared with other work): python-can's stock slcan reader (one byte per call) and the
+   buffered one (gear_dynamics.io.slcan.buffered_slcan_bus, the bridge's default), with and
+   without the raw-frame topics (publish_raw). For comparison, the slcan host alone (either
+   reader) reads the same stream in a separate process without ROS or decoding. For scale: a
+   500 kbit/s CAN bus carries at most about 4,000 8-byte frames/s (~125 bits each with stuffing).
 3. Latency, status frame -> /rig/drive: a drive-status frame (unique speed) is written to the
    pty at 100 Hz; the time from just before the write to this process's /rig/drive callback
    (its own executor thread), median and p99.
 4. Latency, /gear/damping_cmd -> command frame: a DampingCommand (unique value) is published
    every 25 ms (slower than the 10 ms frame cycle, so none waits for the rate cap); the time
    from just before publish to the adapter reading the frame off the pty.
+5. The rig simulator's measured-DTE stream at 12,000 rpm: compute seconds per second of stream.
 """
 from __future__ import annotations
 
@@ -72,6 +76,71 @@ def bench_decode(db, n):
     return n / ours, n / bare
 
 
+def bench_measured(blocks=25):
+    """The rig simulator's measured-DTE stream (amt_two_speed, 64 RK4 steps per mesh period at
+    12,000 rpm): compute time per second of stream at the top speed (< 1: keeps up in real time)."""
+    from gear_dynamics.hil.profiles import run_up
+    from gear_dynamics.nodes.rig_simulator import MeasuredStream
+    stream = MeasuredStream("amt_two_speed", run_up(0.0, 12000.0, ramp_s=1.0, hold_s=10.0), 0.05)
+    stream.next_block()                            # kernels loaded
+    stream.skip_to(int(2.0 / stream.block_s))      # on the top hold
+    t = time.perf_counter()
+    for _ in range(blocks):
+        stream.next_block()
+    return (time.perf_counter() - t) / (blocks * stream.block_s), stream.dt
+
+
+def bench_slcan_host(db, seconds, reader):
+    """python-can's slcan host alone (no ROS, no decode) reading the adapter's fastest stream."""
+    import multiprocessing as mp
+    link = Path(tempfile.mkdtemp(prefix="bench_can_")) / "host.pty"
+    frames = rig_frames(db, 4000)
+    with SlcanAdapter(link) as adapter:
+        q = mp.get_context("spawn").Queue()
+        proc = mp.get_context("spawn").Process(target=_slcan_reader, args=(str(link), seconds, q, reader))
+        proc.start()
+        while not adapter.is_open and proc.is_alive():
+            time.sleep(0.01)
+        stop = time.monotonic() + seconds + 1.0
+        i = 0
+        while time.monotonic() < stop and proc.is_alive():
+            f = frames[i % len(frames)]
+            if adapter.send(f.arbitration_id, f.data):
+                i += 1
+            else:
+                time.sleep(0.0002)
+        n, dt = q.get(timeout=30)
+        proc.join(10)
+    return n / dt
+
+
+def _slcan_reader(channel, seconds, q, reader):
+    import can
+
+    from gear_dynamics.io.slcan import buffered_slcan_bus
+    if reader == "buffered":
+        bus = buffered_slcan_bus(channel, bitrate=500000, sleep_after_open=0.0)
+    else:
+        bus = can.Bus(interface="slcan", channel=channel, bitrate=500000, sleep_after_open=0.0)
+    while bus.recv(1.0) is None:
+        pass
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        if bus.recv(0.1) is not None:
+            n += 1
+    q.put((n, time.perf_counter() - t0))
+    bus.shutdown()
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (/proc/PID/stat)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return math.nan
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 class BridgeProcess:
     def __init__(self, link, **params):
         cmd = [sys.executable, "-m", "gear_dynamics.nodes.can_bridge", "--ros-args", "-p", f"channel:={link}"]
@@ -116,7 +185,8 @@ class Probe:
         rclpy.init()
         self.node = rclpy.create_node("bench_can")
         self.drive_times = {}          # round(rpm, 1) -> receive time
-        self.diag = []                 # (receive time, {key: value}) of can_bridge
+        self.diag = []                 # (receive time, {key: value}, bridge CPU s) of can_bridge
+        self.bridge_pid = None
         self.node.create_subscription(DriveState, topics.DRIVE, self._on_drive, topics.qos(2000))
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, 50)
         self.cmd_pub = self.node.create_publisher(DampingCommand, topics.DAMPING_CMD, topics.qos())
@@ -137,7 +207,8 @@ class Probe:
     def _on_diag(self, arr):
         for s in arr.status:
             if s.name.startswith("can_bridge"):
-                self.diag.append((time.time(), {kv.key: kv.value for kv in s.values}))
+                cpu = cpu_seconds(self.bridge_pid) if self.bridge_pid else math.nan
+                self.diag.append((time.time(), {kv.key: kv.value for kv in s.values}, cpu))
 
     def wait_bridge(self, timeout=30):
         end = time.time() + timeout
@@ -155,11 +226,12 @@ class Probe:
         rclpy.shutdown()
 
 
-def bench_full_load(db, probe, seconds, publish_raw):
+def bench_full_load(db, probe, seconds, publish_raw, reader):
     link = Path(tempfile.mkdtemp(prefix="bench_can_")) / "load.pty"
     enc = FrameEncoder(db)
     with SlcanAdapter(link) as adapter:
-        bridge = BridgeProcess(link, publish_raw=publish_raw, heartbeat_timeout=60.0)
+        bridge = BridgeProcess(link, publish_raw=publish_raw, heartbeat_timeout=60.0, slcan_reader=reader)
+        probe.bridge_pid = bridge.proc.pid
         try:
             bridge.wait_ready()
             while not adapter.is_open:
@@ -178,11 +250,12 @@ def bench_full_load(db, probe, seconds, publish_raw):
                         time.sleep(0.0002)   # the pty is full: the bridge is the bottleneck
                 k += 1
             reports = [d for d in probe.diag if d[1].get("bus_state") == "open"][-(int(seconds) + 1):]
-            (t0, a), (t1, b) = reports[0], reports[-1]
-            rate = (int(b["rx_frames"]) - int(a["rx_frames"])) / (t1 - t0)
+            (t0, a, c0), (t1, b, c1) = reports[0], reports[-1]
+            frames = int(b["rx_frames"]) - int(a["rx_frames"])
             rejected = sum(int(v) for key, v in b.items() if key.startswith("rejected_"))
-            return rate, adapter.frames_to_host, adapter.dropped, rejected
+            return frames / (t1 - t0), frames / (c1 - c0), adapter.frames_to_host, adapter.dropped, rejected
         finally:
+            probe.bridge_pid = None
             bridge.stop()
 
 
@@ -258,13 +331,20 @@ def main(argv=None) -> int:
     ours, bare = bench_decode(db, a.frames)
     print(f"decode in-process ({a.frames} rig frames):  RigMonitor.feed {ours:,.0f} frames/s   "
           f"cantools Message.decode alone {bare:,.0f} frames/s   (checks cost {bare / ours:.1f}x)")
+    ratio, dt = bench_measured()
+    print(f"rig_simulator measured DTE at 12,000 rpm (amt_two_speed, RK4 dt {dt * 1e6:.2f} us): "
+          f"{ratio:.2f} s of compute per s of stream ({'keeps up' if ratio < 1 else 'falls behind, skips blocks'})")
+    for reader in ("python-can", "buffered"):
+        host = bench_slcan_host(db, a.load_s, reader)
+        print(f"slcan host alone, {reader} reader (separate process, recv only, no decode, no ROS): "
+              f"{host:,.0f} frames/s")
     probe = Probe()
     try:
-        for raw in (True, False):
-            rate, offered, dropped, rejected = bench_full_load(db, probe, a.load_s, raw)
-            print(f"bridge process at full load (slcan pty, publish_raw={str(raw).lower()}): "
-                  f"{rate:,.0f} frames/s decoded  ({offered:,} written, {dropped:,} refused by the full pty, "
-                  f"{rejected} rejected)")
+        for reader, raw in (("python-can", True), ("buffered", True), ("buffered", False)):
+            rate, per_cpu, offered, dropped, rejected = bench_full_load(db, probe, a.load_s, raw, reader)
+            print(f"bridge process at full load (slcan pty, {reader} reader, publish_raw={str(raw).lower()}): "
+                  f"{rate:,.0f} frames/s decoded, {per_cpu:,.0f} frames per CPU-second of the bridge  "
+                  f"({offered:,} written, {dropped:,} refused by the full pty, {rejected} rejected)")
         status, n_status, command, n_cmd = bench_latency(db, probe, a.latency_n)
         ms = 1e3
         print(f"latency status frame written -> /rig/drive received: median {np.median(status) * ms:.2f} ms, "
