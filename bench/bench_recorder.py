@@ -12,8 +12,9 @@ arrays empty), RELIABLE, KEEP_ALL (``--publisher-depth N``: KEEP_LAST N), on a f
 (absolute deadlines, so a late message does not shift the rest), each carrying its sequence number in
 ``first_sample_index``. After the last message is acknowledged the recorder gets SIGINT, and
 the bag is read back with gear_dynamics.io.bag.BagReader: recorded = distinct sequence
-numbers found. CPU = the recorder's user+system time (/proc/PID/stat) over the publishing
-interval, in % of one core.
+numbers found (on SIGINT the recorder first writes what DDS already delivered to it).
+CPU = the recorder's user+system time (/proc/PID/stat) over the publishing interval, in % of
+one core (on a loaded machine that is the share it was given, not what it could use).
 """
 from __future__ import annotations
 
@@ -68,6 +69,9 @@ def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int 
             log_file.seek(0)
             raise SystemExit(f"recorder did not subscribe:\n{log_file.read()}")
         time.sleep(0.05)
+    # the publisher sees the match before the recorder's side has matched the publisher: a
+    # VOLATILE reader does not get what was sent before that, so give discovery a moment
+    time.sleep(1.0)
     msg = MeshStateBlock(dte=[0.0] * SAMPLES, mesh_name="bench", sample_period=1e-4)
     size = len(serialize_message(msg))
     n_total = int(rate * duration)

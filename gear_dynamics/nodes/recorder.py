@@ -11,7 +11,8 @@ mid-run is picked up (its first messages before discovery are missed, as with
 offers reliable (else best effort, which can talk to both), TRANSIENT_LOCAL only when
 every publisher offers it; the publishers' profiles are stored as the topic's
 offered QoS. Chunks are flushed at least every ``flush_period`` s, so SIGKILL loses
-at most that much (then ``gear-dynamics bag recover``); SIGINT/SIGTERM close the bag.
+at most that much (then ``gear-dynamics bag recover``); SIGINT/SIGTERM first take and write
+what DDS has already delivered to the recorder's queues, then close the bag.
 """
 from __future__ import annotations
 
@@ -91,6 +92,7 @@ class Recorder(Node):
         except BagWriteError as err:
             raise ConfigError(f"node {self.get_name()}", "parameter output", out, f"a new bag folder ({err})") from None
         self.subs = {}
+        self.callbacks = {}
         self.skipped = {}          # topic -> reason (logged once)
         self.received = 0
         self.diag = Diagnostics(self, "recording")
@@ -99,6 +101,21 @@ class Recorder(Node):
         self.create_timer(self.p["discovery_period"], self.discover)
         self.create_timer(min(0.1, self.p["flush_period"] / 2), self.writer.flush_if_due)
         self.create_timer(1.0, self._report)
+        self._own_signals()
+
+    def _own_signals(self) -> None:
+        """SIGINT/SIGTERM end the spin with the context still valid, so close() can take what DDS
+        already delivered (rclpy's own handler shuts the context down first: that backlog would be
+        lost). The executor wakes at least every 0.1 s (flush timer), so the handler runs promptly."""
+        import signal
+        import threading
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def stop(signum, frame):
+            raise KeyboardInterrupt
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, stop)
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has publishers and is not recorded yet."""
@@ -133,7 +150,8 @@ class Recorder(Node):
                 self._skip(name, str(err))
                 continue
             qos = subscription_qos(profiles, self.p["queue_depth"])
-            self.subs[name] = self.create_subscription(cls, name, self._callback(name), qos, raw=True)
+            self.callbacks[name] = self._callback(name)
+            self.subs[name] = self.create_subscription(cls, name, self.callbacks[name], qos, raw=True)
             self.get_logger().info(f"recording {name} ({type_name}, {qos.reliability.name.lower()})")
 
     def _skip(self, name: str, reason: str) -> None:
@@ -165,10 +183,30 @@ class Recorder(Node):
             return
         self.diag.set(level, msg, messages=self.writer.message_count, bytes=size, files=len(self.writer.files))
 
+    def drain(self) -> int:
+        """Take and write every message DDS holds for us already (at most one queue per topic)."""
+        drained = 0
+        if not self.context.ok():
+            return 0
+        for name, sub in self.subs.items():
+            for _ in range(self.p["queue_depth"]):
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception:            # handle gone: nothing more to take
+                    break
+                if got is None:
+                    break
+                self.callbacks[name](got[0], got[1] if len(got) > 1 else None)
+                drained += 1
+        return drained
+
     def close(self) -> None:
+        drained = self.drain()
         self.writer.close()
         # after SIGINT the context is shut down: rosout is gone, stderr is not
-        print(f"recorder: closed {self.writer.path}: {self.writer.message_count} messages", file=sys.stderr)
+        print(f"recorder: closed {self.writer.path}: {self.writer.message_count} messages "
+              f"({drained} taken from the queues at shutdown)", file=sys.stderr)
 
 
 def main(args=None) -> int:
