@@ -20,6 +20,7 @@ CONSOLE_SCRIPTS = [
     'live_view = gear_dynamics.nodes.live_view:main',
     'can_bridge = gear_dynamics.nodes.can_bridge:main',
     'rig_simulator = gear_dynamics.nodes.rig_simulator:main',
+    'delay_controller = gear_dynamics.nodes.delay_controller:main',
 ]
 
 
