@@ -125,10 +125,18 @@ class Client:
         self.server_info = None
 
     @classmethod
-    async def connect(cls, port: int):
+    async def connect(cls, port: int, receive_buffer: int | None = None):
+        """``receive_buffer``: SO_RCVBUF in bytes, set before connecting (a small one makes a stalled client's
+        kernel buffer hold little, so its outbox on the server fills sooner)."""
+        import socket
+
         import websockets
-        ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None,
-                                      ping_interval=None)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        if receive_buffer:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+        sock.connect(("127.0.0.1", port))
+        ws = await websockets.connect(f"ws://127.0.0.1:{port}", sock=sock, subprotocols=[SUBPROTOCOL],
+                                      max_size=None, ping_interval=None)
         return cls(ws)
 
     def handle(self, frame):
@@ -301,31 +309,48 @@ def test_params_file_holds_every_default(repo_root):
 def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node):
     """A client that never reads gets its outbox overflowed (WARN, named in diagnostics); a reading client and
     the publisher are unaffected: every block still arrives, in order, at the reading client."""
+    from rclpy.serialization import deserialize_message
+
     from gear_dynamics_msgs.msg import MeshStateBlock
     rng = np.random.default_rng(5)
     pub = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
-    n_blocks, n_samples, rate_hz = 300, 2000, 100.0     # 300 x ~110 kB: far more than the stalled sockets hold
+    # 400 x ~110 kB = 44 MB: far more than the stalled client's outbox (128 x 110 kB) and socket buffers hold;
+    # the reading client has 1.28 s of slack in its own outbox of 128 before it would lose a block
+    n_blocks, n_samples, rate_hz = 400, 2000, 100.0
     blocks = [state_block(k, n_samples, rng) for k in range(n_blocks)]
     probe = state_block(0, 10, rng)
     probe.mesh_name = "probe"
 
     async def session(port):
-        reader, stalled = await Client.connect(port), await Client.connect(port)
+        reader, stalled = await Client.connect(port), await Client.connect(port, receive_buffer=65536)
         try:
             for c in (reader, stalled):
                 await c.wait_channels([topics.STATE, topics.DIAGNOSTICS])
             await stalled.subscribe([topics.STATE])
             await reader.subscribe([topics.STATE, topics.DIAGNOSTICS])
-            frames = []                                # (topic, payload) at the reader, decoded afterwards
+            seen, got_probe = [], False                # first_sample_index of the blocks at the reader
+
+            def book(r):
+                """Book a frame at the reader; returns live_view's diagnostics (status, values) if it is one."""
+                nonlocal got_probe
+                if r is None:
+                    return None
+                if r[0] == topics.STATE:               # rclpy's deserializer: fast, the schema path is tested above
+                    b = deserialize_message(r[2], MeshStateBlock)
+                    if b.mesh_name == "probe":
+                        got_probe = True
+                    else:
+                        seen.append(b.first_sample_index)
+                    return None
+                return live_view_status(reader.decode(r[0], r[2]))
+
             end = time.monotonic() + 30.0
-            while not any(t == topics.STATE for t, _ in frames):   # until the node's ROS subscription matched
+            while not got_probe:                       # until the node's ROS subscription matched
                 assert time.monotonic() < end, "no block forwarded"
                 pub.publish(probe)
                 t_end = time.monotonic() + 0.2
                 while time.monotonic() < t_end:
-                    r = await reader.recv(0.05)
-                    if r:
-                        frames.append((r[0], r[2]))
+                    book(await reader.recv(0.05))
             stalled.ws.transport.pause_reading()       # from here on the stalled client reads nothing
             publish_s, t_next = [], time.monotonic()
             for b in blocks:
@@ -334,35 +359,28 @@ def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node
                 publish_s.append(time.perf_counter() - t0)
                 t_next += 1.0 / rate_hz
                 while (left := t_next - time.monotonic()) > 0:
-                    r = await reader.recv(left)
-                    if r:
-                        frames.append((r[0], r[2]))
-            warn, end = None, time.monotonic() + 30.0
-            n_state = lambda: sum(1 for t, _ in frames if t == topics.STATE)   # noqa: E731
-            while time.monotonic() < end and (n_state() < n_blocks + 1 or warn is None):
-                r = await reader.recv(0.2)
-                if r is None:
-                    continue
-                frames.append((r[0], r[2]))
-                if r[0] == topics.DIAGNOSTICS:
-                    st, values = live_view_status(reader.decode(*frames[-1]))
-                    if values and values["clients_behind"]:
-                        warn = (st, values)
-            seen = [d.first_sample_index for d in (reader.decode(t, p) for t, p in frames if t == topics.STATE)
-                    if d.mesh_name != "probe"]
-            return seen, warn, publish_s
+                    book(await reader.recv(left))
+            # every block at the reader, then a diagnostics report made after the last one arrived
+            final, end, t_all = None, time.monotonic() + 30.0, None
+            while time.monotonic() < end and final is None:
+                d = book(await reader.recv(0.2))
+                if t_all is None and len(seen) >= n_blocks:
+                    t_all = time.monotonic()
+                if d and d[1] and t_all is not None and time.monotonic() > t_all + 0.3:
+                    final = d
+            return seen, final, publish_s
         finally:
             for c in (reader, stalled):
                 c.ws.transport.abort()
 
-    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2, "client_queue_depth": 64,
+    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2, "client_queue_depth": 128,
                                           "topics": ["/gear/state", "/diagnostics"]}) as lv:
         lv.wait_ready()
-        seen, warn, publish_s = asyncio.run(session(served_port(lv)))
+        seen, final, publish_s = asyncio.run(session(served_port(lv)))
 
     assert seen == [k * n_samples for k in range(n_blocks)], f"reader got {len(seen)} of {n_blocks} blocks"
-    assert warn is not None, "stalled client never reported in diagnostics"
-    st, values = warn
+    assert final is not None, "no diagnostics from live_view after the last block"
+    st, values = final
     assert st.level == 1 and "behind" in st.message     # WARN
     assert int(values["outbox_overflow_reports"]) >= 1 and values["clients_behind"].startswith("127.0.0.1:")
     assert int(values["clients"]) == 2
