@@ -224,3 +224,51 @@ def test_rig_simulator_publishes_the_measured_dte_of_a_perturbed_model(tmp_path,
         assert np.allclose(b.pinion_speed, 3000 * RPM, rtol=1e-9)       # kinematic: the rig's motor speed
     idx = [b.first_sample_index for b in first]
     assert idx == list(range(idx[0], idx[0] + n * len(idx), n))          # consecutive blocks
+
+
+@pytest.mark.slow
+def test_silent_drive_over_can_ramps_the_live_model_down(tmp_path, ros_node, ros_executor):
+    """rig_simulator -> can_bridge -> gear_model: the model runs on the CAN speed; when the drive's
+    heartbeat stops, /rig/drive stops and gear_model's input timeout ramps it to standstill."""
+    from gear_dynamics.nodes import topics
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    states = []
+    ros_node.create_subscription(MeshStateBlock, topics.STATE, states.append, topics.state_qos())
+    lis = Listener(ros_node, raw=False)
+    link = tmp_path / "chain.pty"
+    rpm = 1900.0
+    gm_params = {"model": "amt_two_speed", "drive_mode": "speed", "sample_period": 5e-5, "block_duration": 0.02,
+                 "damping_mesh": "", "brake_dof": "gear4.theta", "input_timeout": 0.3, "safe_ramp": 1.0,
+                 "input_delay": 0.05}
+    with NodeProcess("gear_model", params=gm_params) as gm:
+        gm.wait_ready(120)
+        bridge_params = {"channel": str(link), "heartbeat_timeout": 0.3, "reopen_initial_s": 0.02,
+                         "reopen_max_s": 0.1}
+        with NodeProcess("can_bridge", params=bridge_params) as bridge:
+            bridge.wait_ready()
+            stop_at = 6.0
+            sim = NodeProcess("rig_simulator", params=sim_params(link, profile="constant", speed_rpm=rpm,
+                                                                  drive_heartbeat_stop_s=stop_at))
+            with sim:
+                t0 = profile_start(sim)
+
+                def model_at_speed():
+                    first = [b for b in states if b.mesh_name == "first"]
+                    return first and abs(first[-1].pinion_speed[-1] - rpm * RPM) < 1e-6
+                assert spin_until(ros_executor, model_at_speed, 30), gm.log()[-2000:]
+                assert time.time() < t0 + stop_at, "the chain took too long to start to see the fault"
+
+                def standstill():
+                    first = [b for b in states if b.mesh_name == "first"]
+                    return time.time() > t0 + stop_at and first and first[-1].pinion_speed[-1] == 0.0
+                assert spin_until(ros_executor, standstill, 30), (lis.last_diag("gear_model"), gm.log()[-2000:])
+                t_still = time.time()
+                bridge_diag = lis.last_diag("can_bridge")
+                assert bridge_diag[0] == 2 and "drive stale" in bridge_diag[1]
+                assert gm.alive() and bridge.alive() and sim.alive()
+    # standstill not before the heartbeat's last use + bridge timeout + model timeout + ramp
+    assert t_still - (t0 + stop_at) > 0.3 + 0.3 + 1.0 - 0.3
+    gm_messages = [e[1] for name, entries in lis.diag.items() if name.startswith("gear_model") for e in entries]
+    assert any("stale" in m for m in gm_messages), gm_messages
+    speeds = np.concatenate([b.pinion_speed for b in states if b.mesh_name == "first"])
+    assert np.all(np.isfinite(speeds)) and np.max(speeds) == pytest.approx(rpm * RPM, rel=1e-12)
