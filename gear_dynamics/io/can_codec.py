@@ -249,24 +249,27 @@ class FrameEncoder:
 
     def damping_command(self, value: float, unit: int, enabled: bool, saturated: bool = False,
                         timestamp: float = 0.0) -> tuple[RawFrame, bool]:
-        """A DampingCommand frame and whether the value had to be clipped to the DBC range.
+        """A DampingCommand frame, and whether the value had to be changed to be sent.
 
-        A non-finite value or a disabled controller sends 0 with enabled = 0 (the actuator
-        must not act); a finite value beyond the DBC range is clipped and flagged saturated.
+        A disabled controller sends 0 with enabled = 0 (the actuator must not act); so does a
+        non-finite value (changed: True); a finite value beyond the DBC range is clipped to it
+        and flagged saturated (changed: True).
         """
         lo, hi = self.db.signal_range("DampingCommand", "DampingValue")
-        clipped = False
-        if not enabled or not math.isfinite(value):
-            clipped = enabled and not math.isfinite(value)
-            value, enabled = 0.0, False
+        changed = False
+        if not enabled:
+            value = 0.0
+        elif not math.isfinite(value):
+            value, enabled, changed = 0.0, False, True
         elif value < lo or value > hi:
-            value, clipped = min(max(value, lo), hi), True
+            value, changed = min(max(value, lo), hi), True
         if unit not in (1, 2):
             raise ValueError(f"damping command unit {unit!r}: expected 1 (force, N) or 2 (torque, N m)")
         frame = self.encode("DampingCommand", {"DampingValue": value, "DampingUnit": unit,
                                                "DampingEnabled": int(enabled),
-                                               "DampingSaturated": int(saturated or clipped)}, timestamp)
-        return frame, clipped
+                                               "DampingSaturated": int(saturated or (changed and enabled))},
+                             timestamp)
+        return frame, changed
 
 
 # ----------------------------------------------------------------------------- decoder
