@@ -200,7 +200,7 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
     rng = np.random.default_rng(11)
     pub_state = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
     pub_analysis = ros_node.create_publisher(MeshAnalysis, topics.ANALYSIS, topics.qos())
-    published_state, published_analysis = {}, {}
+    published_state, published_analysis, schemas = {}, {}, {}
 
     async def session(port):
         c = await Client.connect(port)
@@ -213,6 +213,7 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
                 ch = c.channels[t]
                 assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", typ)
                 assert ch["schema"] == message_definition(typ)      # what the recorder writes into MCAP
+                schemas[t] = ch["schema"]
             assert "/parameter_events" not in c.channels            # excluded by default
             await c.subscribe([topics.STATE, topics.ANALYSIS, topics.DIAGNOSTICS])
             got = {topics.STATE: [], topics.ANALYSIS: [], topics.DIAGNOSTICS: []}
@@ -228,7 +229,7 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
                 if r is None:
                     continue
                 topic, log_time, payload = r
-                got[topic].append((log_time, c.decode(topic, payload)))
+                got[topic].append((log_time, c.decode(topic, payload), payload))
                 if topic == topics.DIAGNOSTICS:
                     _, values = live_view_status(got[topic][-1][1])
                     forwarding = forwarding or bool(values and int(values["messages_forwarded"]) > 0)
@@ -245,8 +246,19 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
         except Exception as err:
             raise AssertionError(f"live_view log:\n{lv.log()}") from err
 
+    # a second, independent decoder (rosbags) from the same advertised schema text agrees
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    for topic, typ, field in ((topics.STATE, "gear_dynamics_msgs/msg/MeshStateBlock", "mesh_force"),
+                              (topics.ANALYSIS, "gear_dynamics_msgs/msg/MeshAnalysis", "dominant_amplitudes")):
+        store = get_typestore(Stores.EMPTY)
+        store.register(get_types_from_msg(schemas[topic], typ))
+        for _, d, payload in got[topic]:
+            other = store.deserialize_cdr(payload, typ)
+            np.testing.assert_array_equal(np.asarray(getattr(other, field)), np.asarray(getattr(d, field)))
+            assert other.mesh_name == d.mesh_name and other.header.stamp.sec == d.header.stamp.sec
+
     fields = ("dte", "dte_rate", "mesh_force", "pinion_speed", "gear_speed", "mesh_phase")
-    for log_time, d in got[topics.STATE]:
+    for log_time, d, _ in got[topics.STATE]:
         sent = published_state[d.first_sample_index]
         assert abs(log_time / 1e9 - time.time()) < 120            # stamped with the receive (wall) time
         assert (d.header.stamp.sec, d.header.stamp.nanosec) == (sent.header.stamp.sec, 250_000_000)
@@ -255,14 +267,14 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
             np.testing.assert_array_equal(np.asarray(getattr(d, f)), np.asarray(getattr(sent, f)), err_msg=f)
         np.testing.assert_array_equal(np.asarray(d.contact_state, dtype=np.int8),
                                       np.asarray(sent.contact_state, dtype=np.int8))
-    for _, d in got[topics.ANALYSIS]:
+    for _, d, _ in got[topics.ANALYSIS]:
         sent = published_analysis[d.sample_count]
         assert d.verdict_reason == sent.verdict_reason and d.dte_rms == sent.dte_rms
         assert list(d.dominant_amplitudes) == list(sent.dominant_amplitudes)
         assert list(d.dominant_orders) == [26.0, 52.0]
         assert (d.contact_regime, d.verdict) == (MeshAnalysis.REGIME_SINGLE_SIDED, MeshAnalysis.VERDICT_STABLE)
     # the node's own diagnostics, read through the live view itself
-    statuses = [live_view_status(d) for _, d in got[topics.DIAGNOSTICS]]
+    statuses = [live_view_status(d) for _, d, _ in got[topics.DIAGNOSTICS]]
     st, values = [s for s in statuses if s[1] and int(s[1]["messages_forwarded"]) > 0][-1]
     assert int(values["clients"]) == 1 and int(values["subscribing_clients"]) == 1
     assert int(values["channels"]) >= 3 and int(values["ros_subscriptions"]) == 3
