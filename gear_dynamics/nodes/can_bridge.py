@@ -192,7 +192,6 @@ class CanBridge(Node):
             self.diag.set(ERROR, f"bus lost: {reason}; reopening", bus_state=self.bus_state)
 
     def _read_loop(self) -> None:
-        import can
         wait = self.p["reopen_initial_s"]
         attempts = 0
         while self._running:
@@ -222,7 +221,7 @@ class CanBridge(Node):
                 # python-can's slcan parser raises these on a malformed line: a bad frame, not a lost bus
                 self.monitor.decoder.reject(Rejection.DECODE_ERROR)
                 continue
-            except (can.CanError, OSError, Exception) as err:   # the port closed, the device went away
+            except Exception as err:        # CanOperationError, OSError: the port closed, the device went away
                 self._drop_bus(f"{type(err).__name__}: {err}")
                 continue
             if msg is None:
