@@ -282,7 +282,9 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
 
 
 def test_channels_follow_the_graph(ros_node):
-    """A topic that appears is advertised; when its last publisher goes it is unadvertised."""
+    """A topic that appears is advertised; when its last publisher goes it is unadvertised. A BEST_EFFORT
+    publisher (sensor-data style, which a RELIABLE reader would not match) is still forwarded."""
+    from rclpy.qos import qos_profile_sensor_data
     from std_msgs.msg import String
 
     async def session(port):
@@ -300,6 +302,19 @@ def test_channels_follow_the_graph(ros_node):
                 assert time.monotonic() < end, "channel not unadvertised after its publisher left"
                 await c.recv(0.2)
             assert "/live_view_test/appears" not in c.channels
+
+            be = ros_node.create_publisher(String, "/live_view_test/best_effort", qos_profile_sensor_data)
+            await c.wait_channels(["/live_view_test/best_effort"])
+            await c.subscribe(["/live_view_test/best_effort"])
+            end, k = time.monotonic() + 30.0, 0
+            while True:
+                assert time.monotonic() < end, "nothing forwarded from a best-effort publisher"
+                be.publish(String(data=f"sample {k}"))
+                k += 1
+                r = await c.recv(0.1)
+                if r and r[0] == "/live_view_test/best_effort":
+                    assert c.decode(r[0], r[2]).data.startswith("sample ")
+                    break
         finally:
             await c.ws.close()
 
