@@ -302,7 +302,9 @@ class RigSimulator(Node):
 
         self.diag = Diagnostics(self, "rig simulator")
         self._open_bus()
-        self.t0 = time.time()
+        # the profile runs on the monotonic clock (a wall-clock step must not move it backwards);
+        # t0 is the wall time of its start, for stamps and the log
+        self.t0, self.m0 = time.time(), time.monotonic()
         self.get_logger().info(f"profile start: {self.t0:.6f} ({self.profile.kind}, "
                                f"{self.profile.duration:g} s, top {top:g} rpm)")
         periods = {n: self.db.cycle_time(n) for n in ("DriveMotorStatus", "BrakeStatus", "DriveHeartbeat",
@@ -381,7 +383,7 @@ class RigSimulator(Node):
     # -- status frames -------------------------------------------------------------------------------
     def on_tick(self) -> None:
         now = time.time()
-        tp = now - self.t0
+        tp = time.monotonic() - self.m0
         w = self.motor.speed(tp)
         sp = self.profile.at(tp)
         p = self.p
@@ -430,9 +432,10 @@ class RigSimulator(Node):
         self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
                                f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block")
         while self._running:
-            k_wall = int((time.time() - self.t0) / stream.block_s)   # blocks whose end has passed
+            k_wall = int((time.monotonic() - self.m0) / stream.block_s)   # blocks whose end has passed
             if stream.k >= k_wall:
-                time.sleep(min(stream.block_s, max(0.001, self.t0 + (stream.k + 1) * stream.block_s - time.time())))
+                wait = self.m0 + (stream.k + 1) * stream.block_s - time.monotonic()
+                time.sleep(min(stream.block_s, max(0.001, wait)))
                 continue
             lag = (k_wall - stream.k) * stream.block_s
             if lag > p["measured_max_lag_s"]:
