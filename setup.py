@@ -21,6 +21,8 @@ CONSOLE_SCRIPTS = [
     'can_bridge = gear_dynamics.nodes.can_bridge:main',
     'rig_simulator = gear_dynamics.nodes.rig_simulator:main',
     'delay_controller = gear_dynamics.nodes.delay_controller:main',
+    'gear_model = gear_dynamics.nodes.gear_model:main',
+    'drive_profile = gear_dynamics.nodes.drive_profile:main',
 ]
 
 

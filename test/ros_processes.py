@@ -11,6 +11,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID before anything starte
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import subprocess
@@ -19,20 +20,20 @@ import tempfile
 import time
 from pathlib import Path
 
+from gear_dynamics.suite.launcher import ros_arg_value
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
+_STARTED: list = []     # every process group started, so none outlives the test run
 
 
-def ros_value(v) -> str:
-    """A parameter value in the ``-p name:=value`` syntax (YAML)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v) if "." in repr(v) or "e" in repr(v) or "inf" in repr(v) else repr(v) + ".0"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(ros_value(x) for x in v) + "]"
-    if isinstance(v, str):
-        return "'" + v.replace("'", "''") + "'" if v == "" or any(c in v for c in ":#{}[],&*!|>%@`\"' ") else v
-    return str(v)
+@atexit.register
+def _kill_leftovers():
+    for proc in _STARTED:
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 def node_env(extra: dict | None = None) -> dict:
@@ -59,11 +60,12 @@ class NodeProcess:
         if params_file:
             cmd += ["--params-file", str(params_file)]
         for k, v in (params or {}).items():
-            cmd += ["-p", f"{k}:={ros_value(v)}"]
+            cmd += ["-p", f"{k}:={ros_arg_value(v)}"]
         self.cmd = cmd
         self._log = tempfile.NamedTemporaryFile(prefix=f"{module}-", suffix=".log", delete=False)
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=node_env(env),
                                      cwd=str(REPO_ROOT), start_new_session=True)
+        _STARTED.append(self.proc)
 
     def log(self) -> str:
         self._log.flush()

@@ -22,6 +22,7 @@ EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 # Modules under gear_dynamics/cli/ that add subcommands, in --help order. One line per module.
 COMMANDS = [
     "engine",        # validate, simulate
+    "up",            # the live suite from a launch profile
     "bag",           # bag info|play|export|recover|import-can
     "validate_bag",  # validate-bag (model versus rig from a bag)
     "stability_map", # stability-map (analysis/stability_map.py format)
@@ -31,7 +32,7 @@ COMMANDS = [
     "multiscale",    # multiscale (EV paper primary resonance with delayed gains)
     "chaos",         # chaos (series indicators of a CSV column or a bag topic)
     "reproduce",     # reproduce NAME (the papers' studies -> docs/reproduction/NAME.md)
-    "sweep",         # sweep (bifurcation diagrams on Dask)
+    "rig",           # rig-sim (the dynamometer simulator on a slcan pty)
 ]
 
 

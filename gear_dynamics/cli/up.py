@@ -1,0 +1,62 @@
+"""``gear-dynamics up``: run the live suite from a launch profile (see gear_dynamics/suite/launcher.py).
+
+    gear-dynamics up                                  # profile "demo", its duration
+    gear-dynamics up --profile suite --duration 30    # no rig: drive_profile -> the suite
+    gear-dynamics up --profile demo --report          # then the run report of the recorded bag
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from gear_dynamics.errors import ConfigError
+
+
+def register(sub) -> None:
+    from gear_dynamics.suite.launch_profile import available_profiles
+    p = sub.add_parser("up", help="start the live suite (nodes as processes), run, stop cleanly",
+                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
+                       epilog="profiles: " + ", ".join(available_profiles())
+                       + "; exit codes: 0 every node ran and stopped cleanly, 1 a node died or did not stop "
+                         "cleanly, 2 bad input")
+    p.add_argument("--profile", default="demo", help="launch profile name (config/profiles/) or YAML path "
+                   "(default: demo)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="run time in s after every node is up (default: the profile's; 0: until Ctrl-C)")
+    p.add_argument("--run-dir", default=None, metavar="DIR",
+                   help="folder for this run's logs and bag (default: bags/<profile>_<UTC time>)")
+    p.add_argument("--grace", type=float, default=10.0, metavar="S",
+                   help="time each node gets after SIGINT (then SIGTERM, then SIGKILL); default 10 s")
+    p.add_argument("--report", action="store_true",
+                   help="after the run, write the run report of the recorded bag (needs a recorder in the profile)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from gear_dynamics.suite.launch_profile import load_profile
+    from gear_dynamics.suite.launcher import launch
+    profile = load_profile(args.profile)
+    duration = profile.duration if args.duration is None else args.duration
+    if not (duration >= 0):
+        raise ConfigError("--duration", "duration", args.duration, "a time >= 0 s (0: until Ctrl-C)")
+    if not (args.grace > 0):
+        raise ConfigError("--grace", "grace", args.grace, "a time > 0 s")
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    run_dir = Path(args.run_dir or Path("bags") / f"{profile.name}_{stamp}")
+    if run_dir.exists() and any(run_dir.iterdir()):
+        raise ConfigError("--run-dir", "run_dir", str(run_dir), "a folder that does not exist yet or is empty")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    print(f"[up] profile {profile.name}: {profile.description}", flush=True)
+    print(f"[up] run folder {run_dir} (logs/, bag/); ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')} "
+          f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')}", flush=True)
+    code = launch(profile, run_dir, duration, grace=args.grace)
+    if args.report:
+        from gear_dynamics.suite.run_report import write_run_report
+        bag = run_dir / "bag"
+        if not bag.exists():
+            print(f"[up] no bag in {run_dir}: the profile has no recorder writing {{run_dir}}/bag", flush=True)
+            return code or 1
+        summary = write_run_report(bag, run_dir / "report")
+        print(summary, flush=True)
+    return code

@@ -1,0 +1,110 @@
+"""Conditioning of the rig's drive inputs before they reach the model.
+
+A drive sample (motor speed rad/s, motor torque N m, brake torque N m, stamp s) is checked
+(finite, inside the configured range) and either accepted or rejected and counted by cause.
+The model reads the inputs through :meth:`DriveInput.target`: the newest accepted sample
+stamped at or before ``t - input_delay`` (a sample-and-hold, decided by stamps alone, so a
+recorded bag replayed offline gives the inputs the live node used). When no sample has
+been stamped for ``input_timeout`` s the last values are held, and from then on ramped to
+zero over ``safe_ramp`` s (speed to standstill in speed mode, torques to zero).
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+# rejection causes, as counted in diagnostics
+REJECT_NONFINITE = "non_finite"
+REJECT_SPEED_RANGE = "speed_out_of_range"
+REJECT_TORQUE_RANGE = "torque_out_of_range"
+REJECT_OUT_OF_ORDER = "stamp_out_of_order"
+REJECT_CAUSES = (REJECT_NONFINITE, REJECT_SPEED_RANGE, REJECT_TORQUE_RANGE, REJECT_OUT_OF_ORDER)
+
+INPUT_OK, INPUT_NONE, INPUT_STALE_HOLD, INPUT_STALE_RAMP = "ok", "no input yet", "stale: holding", "stale: ramping down"
+
+
+@dataclass(frozen=True)
+class DriveSample:
+    stamp: float            # s (ROS time)
+    motor_speed: float      # rad/s
+    motor_torque: float     # N m
+    brake_torque: float     # N m
+
+
+@dataclass(frozen=True)
+class DriveTarget:
+    motor_speed: float
+    motor_torque: float
+    brake_torque: float
+    status: str             # one of INPUT_*
+    sample_stamp: float     # stamp of the sample the values come from (nan: none)
+
+
+@dataclass
+class DriveInput:
+    """Accepts, rejects and holds drive samples; gives the target for a model time."""
+    max_speed: float                 # rad/s, |motor_speed| above it is rejected
+    max_torque: float                # N m, |torque| above it is rejected
+    input_delay: float = 0.0         # s: a block at t uses samples stamped <= t - input_delay
+    input_timeout: float = 0.5       # s without a new sample: stale
+    safe_ramp: float = 2.0           # s to ramp the held values to zero once stale
+    initial: DriveSample = field(default_factory=lambda: DriveSample(-math.inf, 0.0, 0.0, 0.0))
+    rejected: dict = field(default_factory=lambda: {c: 0 for c in REJECT_CAUSES})
+    accepted: int = 0
+    late: int = 0                    # accepted after a query had already passed their stamp
+    last_query: float = -math.inf
+    _stamps: list = field(default_factory=list)
+    _samples: list = field(default_factory=list)
+
+    def offer(self, s: DriveSample) -> str | None:
+        """Accept ``s`` (returns None) or reject it (returns the cause, counted)."""
+        cause = None
+        values = (s.stamp, s.motor_speed, s.motor_torque, s.brake_torque)
+        if not all(math.isfinite(v) for v in values):
+            cause = REJECT_NONFINITE
+        elif abs(s.motor_speed) > self.max_speed:
+            cause = REJECT_SPEED_RANGE
+        elif abs(s.motor_torque) > self.max_torque or abs(s.brake_torque) > self.max_torque:
+            cause = REJECT_TORQUE_RANGE
+        elif self._stamps and s.stamp < self._stamps[-1]:
+            cause = REJECT_OUT_OF_ORDER
+        if cause is not None:
+            self.rejected[cause] += 1
+            return cause
+        self._stamps.append(s.stamp)
+        self._samples.append(s)
+        self.accepted += 1
+        if s.stamp <= self.last_query:
+            # a block already used an older sample for this time: the live run and a replay
+            # of the same samples differ here (raise input_delay if this counts up)
+            self.late += 1
+        if len(self._stamps) > 4096:     # keep a bounded tail: queries only look back by input_delay
+            del self._stamps[:2048]
+            del self._samples[:2048]
+        return None
+
+    def latest(self, t: float) -> DriveSample | None:
+        """Newest accepted sample stamped at or before ``t``."""
+        i = bisect.bisect_right(self._stamps, t)
+        return self._samples[i - 1] if i > 0 else None
+
+    def target(self, t: float) -> DriveTarget:
+        """The inputs the model is to reach at model-clock time ``t`` (ROS seconds)."""
+        q = t - self.input_delay
+        self.last_query = max(self.last_query, q)
+        s = self.latest(q)
+        if s is None:
+            s0 = self.initial
+            return DriveTarget(s0.motor_speed, s0.motor_torque, s0.brake_torque, INPUT_NONE, math.nan)
+        age = q - s.stamp
+        if age <= self.input_timeout:
+            return DriveTarget(s.motor_speed, s.motor_torque, s.brake_torque, INPUT_OK, s.stamp)
+        into_ramp = age - self.input_timeout
+        w = max(0.0, 1.0 - into_ramp / self.safe_ramp) if self.safe_ramp > 0 else 0.0
+        status = INPUT_STALE_HOLD if into_ramp <= 0 else INPUT_STALE_RAMP
+        return DriveTarget(w * s.motor_speed, w * s.motor_torque, w * s.brake_torque, status, s.stamp)
+
+    def age(self, t: float) -> float:
+        """Age at ``t`` of the newest sample (inf: none yet)."""
+        return t - self._stamps[-1] if self._stamps else math.inf

@@ -1,0 +1,289 @@
+"""The live model: the engine advanced block by block in step with a rig, free of ROS.
+
+``gear_model`` (the node) owns the clock and the topics; this class owns everything a
+block needs, so a recorded run replays offline to the same numbers (``replay``):
+
+* the drive: in speed mode the model's motor drive is kinematic (``ModelSpec.with_drive``)
+  and follows the measured motor speed; in torque mode it is the motor torque. Each block
+  ramps linearly from the previous block's end value to the new target (never a step);
+  the brake torque acts on ``brake_dof`` as a per-sample ramp against forward rotation.
+* the integration step follows the speed: RK4 with at least ``steps_per_mesh_period``
+  steps per period of the fastest mesh at the block's highest speed, never longer than
+  ``max_step``, and a whole divisor of the (fixed) sample period; a new step is a new
+  Simulator of the same compiled model, the state carried exactly (``Simulator.adopt``).
+* damping commands: per-sample values keyed by the state stream's sample index, applied as
+  a force along the controlled mesh line from sample index + ``actuation_delay`` on
+  (zero-order hold, the engine's actuation input). A command sample that arrives after
+  its time was integrated is late: counted, not applied.
+* a diverging integration resets the model to its initial state, at rest, at the block's start
+  time; that block is held at rest (so the stream keeps tiling time) and the error, with the
+  labelled state, is returned; the next block ramps from rest towards the target again.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gear_dynamics.errors import ConfigError, IntegrationDivergedError
+from gear_dynamics.hil.drive_input import DriveInput, DriveTarget
+from gear_dynamics.model import RK4, Simulator, compile_model
+from gear_dynamics.model.compiled import Actuator
+
+DAMPING, BRAKE = "damping", "brake"     # actuator names
+MODES = ("speed", "torque")
+
+
+@dataclass(frozen=True)
+class LiveModelConfig:
+    model: str                          # reference model name or YAML path
+    drive_mode: str = "speed"           # "speed": kinematic motor drive; "torque": motor torque
+    motor_drive: str = "motor"          # the model's drive the rig's motor feeds
+    brake_dof: str = ""                 # DOF the brake torque acts on ("" = no brake input)
+    damping_mesh: str = ""              # mesh whose line receives damping commands ("" = none)
+    damping_line: int = 0
+    sample_period: float = 5e-5         # s, fixed for the stream
+    block_duration: float = 0.02        # s, a whole number of samples
+    steps_per_mesh_period: int = 64
+    max_step: float = 2e-5              # s, the RK4 step never exceeds it (stiff support modes)
+    actuation_delay: float = 0.06       # s, a command for sample k acts from k + delay on
+    source: str = "gear_model"          # for error messages
+
+    @property
+    def samples_per_block(self) -> int:
+        return int(round(self.block_duration / self.sample_period))
+
+    @property
+    def actuation_delay_samples(self) -> int:
+        return int(round(self.actuation_delay / self.sample_period))
+
+
+def _check(cfg: LiveModelConfig):
+    src = cfg.source
+    if cfg.drive_mode not in MODES:
+        raise ConfigError(src, "drive_mode", cfg.drive_mode, "one of " + ", ".join(MODES))
+    n = cfg.block_duration / cfg.sample_period
+    if not (cfg.sample_period > 0) or abs(n - round(n)) > 1e-6 or round(n) < 1:
+        raise ConfigError(src, "block_duration", cfg.block_duration,
+                          f"a whole multiple (>= 1) of sample_period {cfg.sample_period:g} s")
+    d = cfg.actuation_delay / cfg.sample_period
+    if cfg.actuation_delay < 0 or abs(d - round(d)) > 1e-6:
+        raise ConfigError(src, "actuation_delay", cfg.actuation_delay,
+                          f"a whole multiple (>= 0) of sample_period {cfg.sample_period:g} s")
+    if cfg.actuation_delay_samples < cfg.samples_per_block and cfg.damping_mesh:
+        raise ConfigError(src, "actuation_delay", cfg.actuation_delay,
+                          f">= one block ({cfg.block_duration:g} s): a command computed from a block "
+                          "cannot act before the block has been published")
+
+
+@dataclass
+class BlockResult:
+    """One block of the live model: the engine's Block plus what the node reports."""
+    block: object                       # gear_dynamics.model.Block
+    first_sample_index: int
+    target: DriveTarget
+    dt: float                           # RK4 step used, s
+    compute_s: float                    # wall time spent integrating, s
+    damping: np.ndarray                 # per-sample damping force applied (N)
+    brake: np.ndarray                   # per-sample torque applied on brake_dof (N m)
+    diverged: str = ""                  # non-empty: the integration diverged and the model was reset
+
+
+@dataclass
+class CommandSchedule:
+    """Damping command samples by state-stream sample index (the index they were computed for)."""
+    delay_samples: int
+    values: dict = field(default_factory=dict)
+    applied_until: int = 0              # samples below this index (+ delay) are integrated
+    late: int = 0
+    received: int = 0
+    last_value: float = 0.0
+
+    def add(self, first_index: int, commands, enabled: bool = True) -> None:
+        cmds = np.zeros(len(commands)) if not enabled else np.asarray(commands, float)
+        for k, u in enumerate(cmds):
+            i = first_index + k
+            self.received += 1
+            if i + self.delay_samples < self.applied_until:
+                self.late += 1
+                continue
+            self.values[i] = float(u) if math.isfinite(u) else 0.0
+
+    def take(self, first_index: int, n: int) -> np.ndarray:
+        """Per-sample forces for samples first_index .. +n: command of index j - delay, held."""
+        out = np.empty(n)
+        last = self.last_value
+        for k in range(n):
+            src = first_index + k - self.delay_samples
+            if src in self.values:
+                last = self.values.pop(src)
+            out[k] = last
+        self.last_value = last
+        self.applied_until = first_index + n
+        for key in [key for key in self.values if key + self.delay_samples < self.applied_until]:
+            del self.values[key]
+            self.late += 1
+        return out
+
+
+class LiveModel:
+    """Advances one model block by block from drive targets and damping commands."""
+
+    def __init__(self, cfg: LiveModelConfig, drive_input: DriveInput, t0: float = 0.0):
+        from gear_dynamics.io.models import load_model_spec
+        _check(cfg)
+        self.cfg = cfg
+        self.drive_input = drive_input
+        spec = load_model_spec(cfg.model)
+        names = [d.name for d in spec.drives]
+        if cfg.motor_drive not in names:
+            raise ConfigError(cfg.source, "motor_drive", cfg.motor_drive,
+                              "a drive of model " + spec.name + ": " + (", ".join(names) or "(none)"))
+        drive = spec.drives[names.index(cfg.motor_drive)]
+        self.file_motor_speed = spec.initial_velocity.get(drive.dof, 0.0)
+        if cfg.drive_mode == "speed":
+            spec = spec.with_drive(cfg.motor_drive, "speed", 0.0)
+        actuators = []
+        if cfg.damping_mesh:
+            if cfg.damping_mesh not in [m.name for m in spec.meshes]:
+                raise ConfigError(cfg.source, "damping_mesh", cfg.damping_mesh,
+                                  "a mesh of model " + spec.name + ": " + ", ".join(m.name for m in spec.meshes))
+            actuators.append(Actuator(DAMPING, mesh=cfg.damping_mesh, line=cfg.damping_line))
+        if cfg.brake_dof:
+            if cfg.brake_dof not in spec.dof_names:
+                raise ConfigError(cfg.source, "brake_dof", cfg.brake_dof, "a DOF of model " + spec.name)
+            actuators.append(Actuator(BRAKE, dof=cfg.brake_dof))
+        self.spec = spec
+        self.model = compile_model(spec, actuators=actuators)
+        self.motor_dof = spec.dof_index(drive.dof)
+        self._sims: dict[int, Simulator] = {}
+        self.commands = CommandSchedule(cfg.actuation_delay_samples)
+        self.next_index = 0
+        self.t0 = t0                     # stream time of sample 0 (ROS seconds)
+        self.divergences = 0
+        self.state = None
+        self._last_speed = 0.0
+        self._last_torque = 0.0
+        self._last_brake = 0.0
+        self.reset(initial_speed=drive_input.initial.motor_speed)
+
+    # -- state ------------------------------------------------------------------------------------
+    def _simulator(self, dt_max: float) -> Simulator:
+        T = self.cfg.sample_period
+        decim = max(1, int(math.ceil(T / dt_max - 1e-9)))
+        sim = self._sims.get(decim)
+        if sim is None:
+            sim = Simulator(self.model, RK4(dt=T / decim), sample_period=T)
+            self._sims[decim] = sim
+        return sim
+
+    def _dt_max(self, speed: float) -> float:
+        """Longest RK4 step for the fastest mesh at motor speed ``speed`` (rad/s)."""
+        y = self.state.y if self.state is not None else self.model.initial_state()
+        best = 0.0
+        for m in self.spec.meshes:
+            if m.phase_dof is None:
+                best = max(best, abs(m.phase_frequency))
+            else:
+                w = abs(speed) if self.spec.dof_index(m.phase_dof) == self.motor_dof else \
+                    abs(y[self.model.n_dof + self.spec.dof_index(m.phase_dof)])
+                best = max(best, m.teeth_pinion * w)
+        if best <= 0:
+            return self.cfg.max_step
+        return min(self.cfg.max_step, 2.0 * math.pi / best / self.cfg.steps_per_mesh_period)
+
+    def reset(self, initial_speed: float = 0.0) -> None:
+        """The model's initial state at the current stream time, velocities scaled to ``initial_speed``
+        (rigid rolling as in the model file; at rest when the file's motor speed is 0)."""
+        t = self.next_index * self.cfg.sample_period
+        sim = self._simulator(self._dt_max(initial_speed))
+        y = self.model.initial_state()
+        n = self.model.n_dof
+        if self.file_motor_speed != 0:
+            y[n:2 * n] *= initial_speed / self.file_motor_speed
+        drive = {}
+        if self.cfg.drive_mode == "speed":
+            y[n + self.motor_dof] = initial_speed
+            drive = {self.cfg.motor_drive: initial_speed}
+        self.state = sim.initial_state(y0=y, t0=t, drive=drive)
+        self._last_speed = initial_speed
+        self._sim = sim
+
+    # -- one block --------------------------------------------------------------------------------
+    def step(self) -> BlockResult:
+        """Integrate the next block with the inputs known now; returns its samples."""
+        cfg = self.cfg
+        n = cfg.samples_per_block
+        i0 = self.next_index
+        t_end = self.t0 + (i0 + n) * cfg.sample_period
+        target = self.drive_input.target(t_end)
+        if cfg.drive_mode == "speed":
+            w0, w1 = self._last_speed, target.motor_speed
+            drive = {cfg.motor_drive: (w0, w1)}
+            top = max(abs(w0), abs(w1))
+        else:
+            drive = {cfg.motor_drive: (self._last_torque, target.motor_torque)}
+            top = abs(self.state.y[self.model.n_dof + self.motor_dof])
+        sim = self._simulator(self._dt_max(top))
+        if sim is not self._sim:
+            self.state = sim.adopt(self.state)
+            self._sim = sim
+        actuation = {}
+        damping = self.commands.take(i0, n) if cfg.damping_mesh else np.zeros(n)
+        if cfg.damping_mesh:
+            actuation[DAMPING] = damping
+        ramp = (np.arange(n) + 0.5) / n
+        brake = -(self._last_brake + (target.brake_torque - self._last_brake) * ramp)
+        if cfg.brake_dof:
+            actuation[BRAKE] = brake
+        wall = time.perf_counter()
+        diverged = ""
+        try:
+            block = sim.advance(self.state, n * cfg.sample_period, drive=drive, actuation=actuation)
+        except IntegrationDivergedError as err:
+            # reset to the initial state at this block's start, at rest, and hold the block there
+            # with the drive at zero: a model at rest with no input cannot diverge, so the stream
+            # keeps tiling time; the next block ramps towards the target again
+            diverged = str(err)
+            self.divergences += 1
+            self.next_index = i0
+            self.reset(initial_speed=0.0)
+            self._last_speed = self._last_torque = self._last_brake = 0.0
+            actuation = {k: np.zeros(n) for k in actuation}
+            block = self._sim.advance(self.state, n * cfg.sample_period, drive={cfg.motor_drive: 0.0},
+                                      actuation=actuation)
+            damping, brake = np.zeros(n), np.zeros(n)
+            target = DriveTarget(0.0, 0.0, 0.0, target.status, target.sample_stamp)
+            sim = self._sim
+        compute = time.perf_counter() - wall
+        self._last_speed = target.motor_speed
+        self._last_torque = target.motor_torque
+        self._last_brake = target.brake_torque
+        self.next_index = i0 + n
+        return BlockResult(block, i0, target, sim.solver.dt, compute, damping, brake if cfg.brake_dof else
+                           np.zeros(n), diverged)
+
+    def stream_time(self, index: int) -> float:
+        """ROS time (s) of sample ``index`` of the stream."""
+        return self.t0 + index * self.cfg.sample_period
+
+
+def replay(cfg: LiveModelConfig, drive_input: DriveInput, t0: float, n_blocks: int, commands=()):
+    """Run ``n_blocks`` offline from recorded drive samples (already offered to ``drive_input``)
+    and recorded damping commands ``[(first_sample_index, values, enabled), ...]`` (each given
+    to the schedule before the block it was received in: pass (block number, index, values,
+    enabled) to control that; plain triples are all given up front). Returns the BlockResults.
+    """
+    lm = LiveModel(cfg, drive_input, t0=t0)
+    pending = sorted(((c[0], c[1:]) if len(c) == 4 else (-1, c) for c in commands), key=lambda x: x[0])
+    out = []
+    j = 0
+    for b in range(n_blocks):
+        while j < len(pending) and pending[j][0] < b:
+            idx, vals, en = pending[j][1]
+            lm.commands.add(idx, vals, en)
+            j += 1
+        out.append(lm.step())
+    return out

@@ -1,0 +1,2 @@
+"""The suite as a whole: launch profiles, the process launcher (``gear-dynamics up``) and the
+run report of a recorded live run."""

@@ -1,0 +1,184 @@
+"""gear_model as its own process over real rclpy / Fast DDS on loopback.
+
+The test process publishes DriveState (a Probe) and records the state stream and the
+diagnostics; every assertion is on values: the stream tiles time, the online DTE equals an
+offline replay of the same drive samples through the same LiveModel, and the fault
+behaviour (rejected input, stale input and the safe ramp, a diverging model) is what the
+node documents.
+"""
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from ros_processes import NodeProcess
+from suite_harness import Probe
+
+from gear_dynamics.hil.drive_input import DriveInput, DriveSample
+from gear_dynamics.hil.live_model import LiveModelConfig, replay
+from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN
+
+pytestmark = pytest.mark.slow
+
+T = 5e-5          # sample period of these runs (s)
+BLOCK = 0.02      # s
+
+
+def _contiguous(blocks):
+    """(samples, stamps ok): blocks of one mesh follow each other with no gap or overlap."""
+    idx = [b.first_sample_index for b in blocks]
+    n = [len(b.dte) for b in blocks]
+    for k in range(1, len(blocks)):
+        assert idx[k] == idx[k - 1] + n[k - 1], f"gap or overlap between blocks {k - 1} and {k}"
+    t0_ns = blocks[0].header.stamp.sec * 10**9 + blocks[0].header.stamp.nanosec - round(idx[0] * T * 1e9)
+    for b in blocks:
+        ns = b.header.stamp.sec * 10**9 + b.header.stamp.nanosec
+        assert ns == t0_ns + round(b.first_sample_index * T * 1e9)
+        assert b.sample_period == T
+    return sum(n), t0_ns
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
+
+
+def _start(params):
+    base = {"model": "amt_two_speed", "drive_mode": "speed", "sample_period": T, "block_duration": BLOCK,
+            "damping_mesh": "", "brake_dof": "gear4.theta"}
+    base.update(params)
+    node = NodeProcess("gear_model", params=base)
+    node.wait_ready(120)
+    return node
+
+
+def _publish_profile(probe, speeds, rate=100.0, ahead=0.0):
+    """Publish (speed rad/s, brake N m) pairs at ``rate`` Hz, stamped now + ``ahead`` s."""
+    for w, brake in speeds:
+        probe.drive(w, 0.0, brake, stamp_ns=probe.node.get_clock().now().nanoseconds + round(ahead * 1e9))
+        time.sleep(1.0 / rate)
+
+
+def test_stream_tiles_time_and_equals_an_offline_replay(probe):
+    node = _start({"input_delay": 0.04})
+    try:
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0 and len(p.states["first"]) > 0,
+                       30, "gear_model subscribed and streaming")
+        # a run-up to 3000 rpm with a brake torque step, then a hold: 6 s of stream. The samples
+        # are stamped 1 s ahead (a schedule, not a measurement), so each has a second to arrive
+        # before the model reaches its stamp: a loaded machine cannot make one late
+        prof = [(314.159 * min(1.0, k / 300), 5.0 if k < 200 else 12.0) for k in range(600)]
+        _publish_profile(probe, prof, ahead=1.0)
+        time.sleep(1.5)
+    finally:
+        code = node.stop()
+    assert code == 0, node.log()
+    with probe.lock:
+        blocks = {m: list(b) for m, b in probe.states.items()}
+        sent = list(probe.sent)
+    assert set(blocks) == {"first", "second"}
+    n_first, t0_ns = _contiguous(blocks["first"])
+    n_second, t0b = _contiguous(blocks["second"])
+    assert t0_ns == t0b
+    assert n_first * T >= 5.0, f"only {n_first * T:.2f} s of stream"
+    diag = probe.last_diag("gear_model")
+    assert diag is not None and diag[3]["late_inputs"] == "0", diag
+    # offline: the same samples through the same LiveModel
+    cfg = LiveModelConfig(model="amt_two_speed", drive_mode="speed", sample_period=T, block_duration=BLOCK,
+                          brake_dof="gear4.theta", damping_mesh="")
+    di = DriveInput(max_speed=1600.0, max_torque=5000.0, input_delay=0.04, input_timeout=0.5, safe_ramp=2.0)
+    for m in sent:
+        di.offer(DriveSample((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t0_ns) * 1e-9,
+                             m.motor_speed, m.motor_torque, m.brake_torque))
+    last = blocks["first"][-1]
+    n_blocks = (last.first_sample_index + len(last.dte)) // cfg.samples_per_block
+    offline = {r.first_sample_index: r for r in replay(cfg, di, 0.0, n_blocks)}
+    worst = 0.0
+    scale = max(np.max(np.abs(b.dte)) for b in blocks["first"])
+    for b in blocks["first"]:
+        ref = offline[b.first_sample_index].block.mesh("first")
+        worst = max(worst, float(np.max(np.abs(np.asarray(b.dte) - ref.dte))) / scale)
+        np.testing.assert_array_equal(np.asarray(b.contact_state), ref.contact)
+    assert worst <= 1e-9, f"online vs offline DTE: {worst:.3g} relative"
+    # the speed followed the drive: the last pinion speed is the held 314.159 rad/s
+    assert blocks["first"][-1].pinion_speed[-1] == pytest.approx(314.159, rel=1e-9)
+
+
+def test_bad_input_is_rejected_then_stale_input_ramps_the_model_down(probe):
+    node = _start({"input_timeout": 0.3, "safe_ramp": 1.0, "input_delay": 0.05, "fault_hold": 1.0})
+    try:
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
+        _publish_profile(probe, [(200.0, 0.0)] * 150)          # 1.5 s at 200 rad/s
+        for bad in (math.nan, math.inf, -math.inf, 5000.0):    # NaN, inf, and out of range (> max_speed)
+            probe.drive(bad)
+            time.sleep(0.01)
+        probe.drive(200.0, brake_torque=math.nan)
+        probe.drive(200.0, motor_torque=1e9)
+        expected = {"rejected_non_finite": "4", "rejected_speed_out_of_range": "1",
+                    "rejected_torque_out_of_range": "1", "rejected_inputs": "6"}
+        # (right after the bad samples the node says "rejected"; a moment later, with no valid
+        # sample since, "stale": both are WARN)
+        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and d[1] == WARN
+                       and all(d[3].get(k) == v for k, v in expected.items()), 10,
+                       "WARN on rejected input, each rejection counted under its cause")
+        assert any(lv == WARN and "rejected" in msg for lv, msg in probe.levels_seen("gear_model"))
+        _publish_profile(probe, [(200.0, 0.0)] * 50)
+        t_silent = time.monotonic()
+        # the publisher goes silent: stale (hold), then the ramp to standstill over safe_ramp
+        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and "stale" in d[2], 5, "WARN stale")
+        assert probe.last_diag("gear_model")[1] == WARN
+        probe.wait_for(lambda p: p.states["first"] and p.states["first"][-1].pinion_speed[-1] == 0.0,
+                       10, "the model ramped to standstill")
+        assert time.monotonic() - t_silent > 0.3 + 1.0 - 0.2      # not before timeout + ramp
+        # back to valid input: the input warning clears (OK, or WARN only for a missed deadline on a
+        # loaded machine)
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(100.0, 0.0)] * 300))
+        feeder.start()
+        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and (d[1] == OK or "deadline" in d[2])
+                       and d[3]["input"] == "ok", 10, "the input warning cleared")
+        feeder.join()
+    finally:
+        assert node.stop() == 0, node.log()
+    with probe.lock:
+        blocks = list(probe.states["first"])
+    _contiguous(blocks)
+    for b in blocks:
+        assert np.all(np.isfinite(b.dte)) and np.all(np.isfinite(b.pinion_speed))
+    speeds = np.concatenate([b.pinion_speed for b in blocks])
+    assert np.max(speeds) == pytest.approx(200.0, rel=1e-12)          # never the bad values
+    # no step anywhere in the stream: a change of input is ramped over a block (400 samples) at least
+    assert np.max(np.abs(np.diff(speeds))) <= 200.0 / round(BLOCK / T) * (1 + 1e-9)
+
+
+def test_a_diverging_model_resets_goes_error_and_keeps_running(probe, tmp_path):
+    """A copy of amt_two_speed whose runaway limit (150 rad/s) a 200 rad/s drive exceeds."""
+    from pathlib import Path
+    text = (Path(__file__).resolve().parent.parent / "config/models/amt_two_speed.yaml").read_text()
+    assert "runaway_limit: 1.0e+6" in text
+    model = tmp_path / "amt_runaway.yaml"
+    model.write_text(text.replace("runaway_limit: 1.0e+6", "runaway_limit: 150.0"))
+    node = _start({"model": str(model), "fault_hold": 1.0, "input_delay": 0.05})
+    try:
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
+        _publish_profile(probe, [(min(200.0, 2.0 * k), 0.0) for k in range(150)])
+        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and d[1] == ERROR, 10, "ERROR on divergence")
+        d = probe.last_diag("gear_model")
+        assert "diverged" in d[2] and int(d[3]["divergences"]) >= 1, d
+        assert "reset" in node.log() and "input.theta_dot" in node.log()
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(100.0, 0.0)] * 400))
+        feeder.start()
+        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and d[1] != ERROR and d[3]["input"] == "ok",
+                       10, "the ERROR cleared after the fault hold")
+        feeder.join()
+        assert node.alive()
+    finally:
+        assert node.stop() == 0, node.log()
+    with probe.lock:
+        blocks = list(probe.states["first"])
+    _contiguous(blocks)
+    speeds = np.concatenate([b.pinion_speed for b in blocks])
+    assert np.all(np.isfinite(speeds)) and np.max(np.abs(speeds)) <= 150.0
+    assert speeds[-1] == pytest.approx(100.0, rel=1e-12)
