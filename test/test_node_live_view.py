@@ -283,7 +283,8 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
 
 def test_channels_follow_the_graph(ros_node):
     """A topic that appears is advertised; when its last publisher goes it is unadvertised. A BEST_EFFORT
-    publisher (sensor-data style, which a RELIABLE reader would not match) is still forwarded."""
+    publisher (sensor-data style, which a RELIABLE reader would not match) is still forwarded. A client that
+    leaves takes its ROS subscriptions with it."""
     from rclpy.qos import qos_profile_sensor_data
     from std_msgs.msg import String
 
@@ -315,6 +316,22 @@ def test_channels_follow_the_graph(ros_node):
                 if r and r[0] == "/live_view_test/best_effort":
                     assert c.decode(r[0], r[2]).data.startswith("sample ")
                     break
+
+            # a second client watches the diagnostics; when the first leaves, its ROS subscription goes too
+            observer = await Client.connect(port)
+            try:
+                await observer.wait_channels([topics.DIAGNOSTICS])
+                await observer.subscribe([topics.DIAGNOSTICS])
+                await c.ws.close()
+                end, values = time.monotonic() + 30.0, None
+                while not (values and values["clients"] == "1" and values["ros_subscriptions"] == "1"):
+                    assert time.monotonic() < end, f"after the client left, live_view reports {values}"
+                    r = await observer.recv(0.2)
+                    if r and r[0] == topics.DIAGNOSTICS:
+                        _, values = live_view_status(observer.decode(r[0], r[2]))
+                assert values["subscribing_clients"] == "1"
+            finally:
+                await observer.ws.close()
         finally:
             await c.ws.close()
 
