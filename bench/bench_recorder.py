@@ -40,11 +40,8 @@ def cpu_seconds(pid: int) -> float:
 
 
 def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int = 0) -> dict:
-    from rclpy.duration import Duration
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.serialization import serialize_message
 
-    from gear_dynamics.io.bag import BagReader
     from gear_dynamics_msgs.msg import MeshStateBlock
     bag = workdir / f"bench_{int(rate)}"
     # a topic per run: a recorder of an earlier run may still look subscribed in the graph cache
@@ -63,6 +60,20 @@ def run(rate: float, duration: float, node, workdir: Path, publisher_depth: int 
                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=publisher_depth,
                           reliability=ReliabilityPolicy.RELIABLE))
     pub = node.create_publisher(MeshStateBlock, topic, history)
+    try:
+        return _measure(rate, duration, node, workdir, rec, log_file, pub, topic, bag)
+    finally:
+        if rec.poll() is None:
+            os.killpg(rec.pid, signal.SIGKILL)
+            rec.wait(10)
+
+
+def _measure(rate, duration, node, workdir, rec, log_file, pub, topic, bag) -> dict:
+    from rclpy.duration import Duration
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag import BagReader
+    from gear_dynamics_msgs.msg import MeshStateBlock
     end = time.monotonic() + 60
     while pub.get_subscription_count() == 0:
         if time.monotonic() > end or rec.poll() is not None:
@@ -142,7 +153,8 @@ def main() -> int:
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
-    rclpy.init()
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)     # Ctrl-C: KeyboardInterrupt, cleanup runs
     node = rclpy.create_node("bench_recorder_publisher")
     work = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
     rows = []
@@ -163,9 +175,12 @@ def main() -> int:
         print(f"{r['rate']:9.0f} {r['achieved_rate']:10.1f} {r['duration']:5.0f} {r['published']:10d} "
               f"{r['recorded']:9d} {r['lost']:6d} {r['mb_per_s']:6.2f} {r['cpu_percent']:15.1f} {r['blocked']:8d}")
     main_run = rows[0]
-    ok = main_run["lost"] == 0
+    sustained = main_run["achieved_rate"] >= 0.99 * main_run["rate"]
+    ok = main_run["lost"] == 0 and sustained
+    verdict = "MET (zero loss)" if ok else ("NOT MET (lost messages)" if main_run["lost"] else
+                                             f"NOT MET (the publisher was held to {main_run['achieved_rate']:.0f}/s)")
     print(f"main run: {main_run['rate']:.0f} msg/s x {main_run['duration']:.0f} s: published {main_run['published']}"
-          f" = recorded {main_run['recorded']}: {'MET (zero loss)' if ok else 'NOT MET'}")
+          f", recorded {main_run['recorded']}: {verdict}")
     lossless = [r for r in rows if r["lost"] == 0]
     best = max(lossless, key=lambda r: r["achieved_rate"]) if lossless else None
     if best:
