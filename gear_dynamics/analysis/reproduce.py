@@ -100,8 +100,9 @@ def _row(label, tab) -> str:
             f"{_fmt_bands(tab['ssi_down'], 'km/h')} | {mx:.1f} | {mn:.1f} |")
 
 
-def _fmt_bands(bands, unit):
-    return ", ".join(f"{a:.0f}-{b:.0f} {unit}" if a != b else f"{a:.0f} {unit}" for a, b in bands) or "none"
+def _fmt_bands(bands, unit, digits=0):
+    text = ", ".join(f"{a:.{digits}f}-{b:.{digits}f}" if a != b else f"{a:.{digits}f}" for a, b in bands)
+    return f"{text} {unit}".strip() if text else "none"
 
 
 # -- hypoid axle -----------------------------------------------------------------------------------------------
@@ -237,8 +238,8 @@ Paper: the conventional form gives unbounded solutions and *violates the energy 
 (Fig. 3), the integral form keeps the balance (Fig. 4(d)). Ours: the same. The conventional form carries
 the term (R_p1 - R_g1 N_p / N_g) sin(Phi) phi_p, which grows with the absolute pinion angle, so with the
 model's non-conjugate radii its DTE wanders over millimetres and the flanks alternate (that column's
-numbers are not reproducible from run to run or machine to machine: the motion is unbounded and
-sensitive to the last bit; only "unbounded, energy balance lost" is); with conjugate
+numbers depend on the run length and would change on another machine: the motion is unbounded and
+sensitive to the last bit; only "unbounded, energy balance lost" is robust); with conjugate
 radii it stays bounded, close to the integral form, and its energy balance is still worse (the
 R'(Phi) phi terms of x' do work that no body receives). The integral form's residual imbalance is the
 RK4 step's.
@@ -484,58 +485,136 @@ side; `multiscale.paper_form` keeps that form for comparison) and its stability 
 
 # -- AMT two-speed --------------------------------------------------------------------------------------------
 
+AMT_PAPER_PEAKS = {   # the paper's table: (xi, k01) -> [(omega, max U_y1)]
+    (0.08, 2.229e8): [(0.2528, 4.41), (0.4646, 3.26), (0.6653, 3.14)],
+    (0.12, 2.229e8): [(0.2620, 2.02), (0.5055, 2.35), (0.6932, 1.83)],
+    (0.08, 4e8): [(0.2713, 2.91), (0.4962, 3.34), (0.7025, 2.21)],
+}
+AMT_PAPER_UY2 = {0.04: 0.5182, 0.08: 0.6458, 0.158: 0.7931}
+
+
+def _peaks(x, y, n=3):
+    """The n largest local maxima of y(x) (ends excluded), in x order."""
+    idx = [i for i in range(1, len(y) - 1) if y[i] >= y[i - 1] and y[i] >= y[i + 1]]
+    idx = sorted(sorted(idx, key=lambda i: -y[i])[:n])
+    return [(float(x[i]), float(y[i])) for i in idx]
+
+
 def _amt(out: Path, client, progress, quick) -> Report:
     rep = Report("amt-two-speed", "AMT two-speed helical pair: the paper's studies with our engine")
     data, source = model_data("amt_two_speed")
-    rpm = np.linspace(3000, 12000, 31 if quick else 61)
-    speeds = tuple(rpm * 2 * math.pi / 60)
-    settings = SweepSettings("drives[motor].value", speeds, "both", True, 300, 100, 64,
-                             overrides=(("drives[motor].mode", "speed"),))
-    res = run_sweep(data, source, settings, client=client, progress=progress)
-    second = SweepSettings("drives[motor].value", speeds, "forward", True, 300, 100, 64, mesh="second",
-                           overrides=(("drives[motor].mode", "speed"),))
-    res2 = run_sweep(data, source, second, client=client, progress=progress)
-    from gear_dynamics.analysis.contact_regime import REGIME_NAMES
+    bodies = {b["name"]: b for b in data["bodies"]}
+    first = data["meshes"][0]
+    i_m, i_4 = float(bodies["input"]["inertia"]), float(bodies["gear4"]["inertia"])
+    r1, r4 = float(bodies["gear1"]["base_radius"]), float(bodies["gear4"]["base_radius"])
+    b, z1 = float(first["backlash_half"]), int(first["teeth_pinion"])
+    k01, c01 = float(first["stiffness"]["mean"]), float(first["damping"]["coefficient"])
+    xi0 = 0.08                                    # the model file's damping is 2 xi sqrt(...) with xi = 0.08
+
+    def w0(k):
+        """The paper's reference frequency sqrt(k01 / m_e) (m_e of its damping formula), rad/s."""
+        return math.sqrt(k * (r1 ** 2 / i_m + r4 ** 2 / i_4))
+
+    def motor(omegas, k):
+        return tuple(float(o) * w0(k) / z1 for o in omegas)
+
+    speed = (("drives[motor].mode", "speed"),)
+    max_dt = 1e-5                                 # the 17.7 kHz axial mode needs RK4 dt < 2.5e-5 s
     from gear_dynamics.analysis.sweep import plot_bifurcation
-    plot_bifurcation(res, out / "amt_two_speed_first.png", title="amt_two_speed: loaded pair (first), speed sweep",
-                     xscale=60 / (2 * math.pi), xlabel="motor speed (rpm)")
-    plot_bifurcation(res2, out / "amt_two_speed_second.png", title="amt_two_speed: unloaded pair (second)",
-                     xscale=60 / (2 * math.pi), xlabel="motor speed (rpm)")
-    rep.figures += ["amt_two_speed_first.png", "amt_two_speed_second.png"]
+    step = 0.05 if quick else 0.02
+    omegas = np.round(np.arange(0.10, 1.0 + 1e-9, step), 4)
 
-    def summary(r, sign):
-        pts = sorted(r.direction(sign), key=lambda p: p.value)
-        x = [p.value * 60 / (2 * math.pi) for p in pts]
-        return {"impacts": _bands(x, [REGIME_NAMES.get(p.regime) not in ("NI",) for p in pts]),
-                "unstable": _bands(x, [p.verdict == 2 for p in pts]),
-                "periods": sorted({p.period for p in pts})}
-    up, down, idle = summary(res, 1), summary(res, -1), summary(res2, 1)
-    rep.numbers.update({"first_up": up, "first_down": down, "second": idle})
-    rep.add("Prescribed-speed sweep, 3000-12000 rpm (the U_y1 bifurcation over omega)", f"""
-The motor speed prescribed (`drives[motor].mode = speed`), {len(rpm)} speeds, 300 mesh periods of
-transient and 100 recorded at 64 RK4 steps per mesh period of the loaded pair, state carried up and
-down; the recorded signal is the mesh's first line (the transverse DTE along the line of action), not
-the paper's dimensionless U_y1.
+    def sweep(k, xi, direction="forward", mesh=None, values=None, carry=True):
+        vals = motor(omegas if values is None else values, k)
+        ov = speed + (("meshes[first].stiffness.mean", k), ("meshes[first].damping.coefficient",
+                                                             c01 * xi / xi0 * math.sqrt(k / k01)))
+        st = SweepSettings("drives[motor].value", vals, direction, carry, 300, 100, 64, mesh=mesh, overrides=ov,
+                           max_dt=max_dt)
+        return run_sweep(data, source, st, client=client, progress=progress)
 
-| | up | down |
+    def u_y(res, sign, k):
+        pts = sorted(res.direction(sign), key=lambda p: p.value)
+        om = np.array([p.value * z1 / w0(k) for p in pts])
+        return om, np.array([p.dte_max / b for p in pts]), np.array([p.dte_min / b for p in pts]), pts
+
+    base = sweep(k01, 0.08, "both")
+    plot_bifurcation(base, out / "amt_two_speed_first.png", xscale=z1 / w0(k01), xlabel="omega = z1 w_m / w0",
+                     title="amt_two_speed: loaded pair (first), DTE (m) over omega, up and down")
+    rep.figures.append("amt_two_speed_first.png")
+    om, umax, umin, pts = u_y(base, 1, k01)
+    omd, umaxd, umind, ptsd = u_y(base, -1, k01)
+    sep_up = [p.contact_fraction[1] + p.contact_fraction[2] > 0 for p in pts]
+    chaos_up = [p.verdict == 2 for p in pts]
+    chaos_down = [p.verdict == 2 for p in ptsd]
+    periods = sorted({p.period for p in pts})
+
+    # peak table: xi and k01 variants (forward sweeps)
+    rows = []
+    for (xi, k), paper in AMT_PAPER_PEAKS.items():
+        res = base if (xi, k) == (0.08, k01) else sweep(k, xi)
+        o, mx, _, _ = u_y(res, 1, k)
+        ours = _peaks(o, mx)
+        rows.append((xi, k, paper, ours))
+
+    # grazing: the first omega where the loaded pair leaves its flank, fine steps
+    fine = np.round(np.arange(0.150, 0.180 + 1e-9, 0.003 if quick else 0.0015), 4)
+    graze = sweep(k01, 0.08, values=fine)
+    of, _, _, pf = u_y(graze, 1, k01)
+    lost = [o for o, p in zip(of, pf) if p.contact_fraction[1] + p.contact_fraction[2] > 0]
+    graze_at = f"{lost[0]:.4f}" if lost else f"none in {fine[0]:.3f}-{fine[-1]:.3f}"
+
+    # unloaded pair's U_y2 maxima
+    uy2 = sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False)
+    o2, m2, _, _ = u_y(uy2, 1, k01)
+
+    rep.numbers.update({"w0_rad_s": w0(k01), "peaks": [(r[0], r[1], r[3]) for r in rows],
+                        "grazing": graze_at, "u_y2": list(zip(o2.tolist(), m2.tolist()))})
+    big = [max((u for _, u in ours), default=math.nan) for _, _, _, ours in rows]
+    peak_rows = "\n".join(
+        f"| xi = {xi:g}, k01 = {k:.4g} N/m | " + ", ".join(f"{o:.4f}: {u:.2f}" for o, u in paper) + " | "
+        + (", ".join(f"{o:.3f}: {u:.2f}" for o, u in ours) or "no interior maximum") + " |"
+        for xi, k, paper, ours in rows)
+    uy2_rows = "\n".join(f"| {o:.3f} | {AMT_PAPER_UY2[round(o, 3)]:.4f} | {u:.4f} |" for o, u in zip(o2, m2))
+    rep.add("The U_y1 bifurcation over omega, peaks, grazing (loaded pair 1-4)", f"""
+omega = z1 w_m / w0 with w0 = sqrt(k01 (r1^2 / I_m + r4^2 / I_4)) = {w0(k01):.1f} rad/s (the paper's k0 / m_e of
+its damping formula; the paper does not say which natural frequency it uses), U_y1 = DTE / b with
+b = {b:g} m. Motor speed prescribed (`drives[motor].mode = speed`), omega {omegas[0]:g}-{omegas[-1]:g} every
+{step:g}, 300 mesh periods of transient and 100 recorded, RK4 with at least 64 steps per mesh period and
+dt <= {max_dt:g} s, state carried up and down.
+
+Max U_y1 at the peaks (omega: max U_y1):
+
+| parameters | paper | ours |
 |---|---|---|
-| loaded pair: impacts (SSI/DSI) | {_fmt_bands(up['impacts'], 'rpm')} | {_fmt_bands(down['impacts'], 'rpm')} |
-| loaded pair: unstable (chaos) verdicts | {_fmt_bands(up['unstable'], 'rpm')} | {_fmt_bands(down['unstable'], 'rpm')} |
-| loaded pair: Poincare periods seen | {up['periods']} | {down['periods']} |
-| unloaded pair: impacts | {_fmt_bands(idle['impacts'], 'rpm')} | |
-| unloaded pair: unstable verdicts | {_fmt_bands(idle['unstable'], 'rpm')} | |
+{peak_rows}
 
-![first](amt_two_speed_first.png) ![second](amt_two_speed_second.png)
+| | paper | ours |
+|---|---|---|
+| grazing (the pair first leaves its flank) | 0.1654-0.1673 | {graze_at} (steps of {fine[1] - fine[0]:.4f}) |
+| contact loss, increasing omega | | {_fmt_bands(_bands(om, sep_up), '', 3)} |
+| chaotic verdicts, increasing / decreasing | chaos after the grazing and past the 0.2528 peak | {
+_fmt_bands(_bands(om, chaos_up), '', 3)} / {_fmt_bands(_bands(omd, chaos_down), '', 3)} |
+| Poincare periods (increasing) | 1, 2, multi-period near 0.76-0.78 | {periods} (17: once a revolution) |
 
-Chaotic points are machine dependent (their Poincare clouds and exact band edges); the regime and
-period of the periodic bands are not.
+![first](amt_two_speed_first.png)
+
+Where and why they differ: the peak frequencies and sizes depend on the coupled modes, which the
+shafts set; the paper gives neither its shaft dimensions nor its normalisations, so the model's
+shafts are chosen (docs/models/amt_two_speed.md) and the bands sit elsewhere. The trends can be
+compared: in the paper xi 0.08 -> 0.12 lowers the largest peak from 4.41 to 2.35 and k01 2.229e8 -> 4e8
+lowers it to 3.34; ours: {big[0]:.2f} -> {big[1]:.2f} and {big[0]:.2f} -> {big[2]:.2f}. The model shows no
+grazing near 0.165: its pair stays on the drive flank there. Band edges of chaotic regions are machine
+dependent; periodic bands and contact regimes are not.
 """)
-    rep.add("Not reproduced", """
-- The paper's dimensionless frequency omega and the U_y1 / U_y2 scaling are not mapped onto the model's
-  SI speed here, so the grazing transition near omega = 0.1654-0.1673, the peak table for xi = 0.08 / 0.12
-  and k01 = 2.229e8 / 4e8 N/m, and the unloaded pair's U_y2 maxima at omega = 0.04, 0.08, 0.158 (paper:
-  0.5182, 0.6458, 0.7931) are not compared. Each is a sweep of this kind with `--set
-  meshes[first].damping.ratio=...` or `meshes[first].stiffness.mean=...` once the omega <-> rpm
-  mapping of docs/models/amt_two_speed.md is applied.
+    rep.add("The unloaded pair's U_y2 (pair 2-3)", f"""
+Independent points (rigid rolling at each speed), same settings, mesh `second`:
+
+| omega | paper max U_y2 | ours |
+|---|---|---|
+{uy2_rows}
+
+The same size as the paper's; the paper's values rise with speed, ours {"rise" if np.all(np.diff(m2) > 0) else
+"do not rise monotonically"} (at the lowest speed the idler's free flight across its backlash dominates:
+it is separated most of the time, which a single maximum does not show).
 """)
     return rep

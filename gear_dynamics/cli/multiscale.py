@@ -121,7 +121,7 @@ def plot_curves(curves, path, title: str = "primary resonance (multiple scales):
     ax.set_ylabel("amplitude a")
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
