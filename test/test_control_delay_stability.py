@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from gear_dynamics.control.delay_stability import LoopSetting, characteristic_matrix, predict
+from gear_dynamics.control.delay_stability import LoopSetting, characteristic_matrix, model_loop, predict, torque_arm
 from gear_dynamics.io.models import load_model_spec
 from gear_dynamics.model import RK4, Simulator, compile_model
 from gear_dynamics.model.fourier import FourierSeries
@@ -221,3 +221,14 @@ def test_time_domain_growth_or_decay_as_predicted(amt_settled, g_v, tau, kick):
         rate, env = _envelope_rate(x, block.time, dt, 0.002, lambda tw, env: (tw > 0.02) & (env < 3e-10))
         assert env.max() > 1e3 * env[0]
         assert rate == pytest.approx(p.rightmost.real, rel=0.1)
+
+
+def test_model_loop_as_gear_model_runs_it():
+    """Speed mode: the motor DOF is prescribed and leaves the linear model; the torque arm of the
+    first mesh's transverse line is gear 1's base radius (its coefficient on input.theta)."""
+    model, lin, c = model_loop("amt_two_speed", "first", 0, "speed", "motor")
+    assert lin.removed == ("input.theta",) and "input.theta" not in lin.dof_names
+    assert c[lin.dof_names.index("gear4.theta")] == pytest.approx(-58.98e-3, rel=1e-12)
+    assert torque_arm(model, "first", 0) == pytest.approx(20.89e-3, rel=1e-12)
+    with pytest.raises(KeyError, match="nope"):
+        model_loop("amt_two_speed", "first", 0, "speed", "nope")

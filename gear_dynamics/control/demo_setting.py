@@ -97,6 +97,10 @@ def main(argv=None) -> int:
     w_modes, _ = lin.undamped_modes()
     print("linear modes (Hz):", " ".join(f"{x / 2 / math.pi:.1f}" for x in w_modes),
           "; lines in contact:", {f"{k[0]}[{k[1]}]": bool(v) for k, v in lin.in_contact.items()})
+    loop = _reduce(lin, c)
+    wg = np.geomspace(10.0, 2e6, 20000)
+    bound = max(abs(x * _transfer(loop, 1j * x)) for x in wg)
+    print(f"small-gain limit 1 / max_w |w G(iw)| = {1 / bound:.5g} N s/m (stable for every delay below it)")
     rms0, ptp0, _ = time_domain(model, w, 0.0, eff, args.duration, args.tail, dt)
     print(f"no feedback: DTE RMS {rms0:.4g} m, peak-to-peak {ptp0:.4g} m")
     for g in args.gains:
