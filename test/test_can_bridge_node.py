@@ -8,6 +8,7 @@ import random
 import threading
 import time
 
+import numpy as np
 import pytest
 from ros_processes import NodeProcess
 from test_can_end_to_end import Listener, spin_until, stamp
@@ -191,3 +192,66 @@ def test_pty_closed_under_the_bridge_and_reopened(tmp_path, ros_node, ros_execut
         finally:
             rig.stop()
             adapter.close()
+
+
+def test_command_gate_caps_the_rate_and_counts_coalesced_blocks():
+    from gear_dynamics.nodes.can_bridge import CommandGate
+    g = CommandGate(0.01)
+    assert g.due(0.0) is None                      # nothing offered
+    g.offer("a")
+    assert g.due(0.0) == "a"
+    g.offer("b")
+    g.offer("c")                                   # b replaced before it could be sent
+    assert g.due(0.005) is None                    # within the 10 ms cycle
+    assert g.due(0.01) == "c" and g.due(0.02) is None
+    assert (g.received, g.coalesced) == (3, 1)
+
+
+def test_command_frames_rate_capped_clipped_disabled_and_released(tmp_path, ros_node, ros_executor):
+    db = RigDatabase()
+    lis = Listener(ros_node)
+    got = []                                        # (time read off the pty, decoded DampingCommand)
+    link = tmp_path / "cmd.pty"
+    dc = db.by_name["DampingCommand"]
+
+    def on_frame(f):
+        if f.arbitration_id == 0x200:
+            got.append((f.timestamp, dc.decode(f.data, decode_choices=False)))
+    with SlcanAdapter(link, on_frame=on_frame) as adapter, \
+            NodeProcess("can_bridge", params={"channel": str(link), "command_timeout": 0.4}) as bridge:
+        bridge.wait_ready()
+        assert spin_until(ros_executor, lambda: adapter.is_open and lis.cmd_pub.get_subscription_count() > 0, 20)
+        from test_can_end_to_end import damping_block
+        for k in range(200):                        # 200 blocks as fast as this process publishes them
+            lis.cmd_pub.publish(damping_block(10.0 + k, k))
+        assert spin_until(ros_executor, lambda: got and got[-1][1]["DampingValue"] == 209.0, 10), got[-3:]
+        nan_block = damping_block(math.nan, 300)
+        lis.cmd_pub.publish(nan_block)
+        assert spin_until(ros_executor, lambda: got[-1][1]["DampingEnabled"] == 0, 5)
+        lis.cmd_pub.publish(damping_block(5e6, 301))     # beyond the DBC's 1e6
+        assert spin_until(ros_executor, lambda: got[-1][1]["DampingValue"] == 1e6, 5)
+        t_last = time.time()
+        n_before = len(got)
+        # blocks stop: after command_timeout one disabled frame lets the actuator go, then silence
+        assert spin_until(ros_executor, lambda: len(got) > n_before, 5)
+        spin_until(ros_executor, lambda: False, 1.0)
+
+        def settled():
+            d = lis.last_diag("can_bridge")
+            return d is not None and d[2].get("commands_sent") == str(len(got)) and time.time() - t_last > 1.0
+        assert spin_until(ros_executor, settled, 5), lis.last_diag("can_bridge")
+        diag = lis.last_diag("can_bridge")[2]
+    release = got[n_before:]
+    assert len(release) == 1 and release[0][1]["DampingEnabled"] == 0 and release[0][1]["DampingValue"] == 0.0
+    assert release[0][0] - t_last > 0.4 - 0.05
+    clip = got[n_before - 1][1]
+    assert clip["DampingSaturated"] == 1 and clip["DampingEnabled"] == 1
+    sent = np.array([stamp(f) for f in lis.tx if f.id == 0x200])     # the bridge's send times
+    assert len(sent) == len(got)
+    assert np.min(np.diff(sent)) > 0.0099                # never faster than the DBC's 10 ms
+    assert int(diag["commands_coalesced"]) > 0 and int(diag["commands_clipped"]) == 2
+    # every block received was either sent or coalesced; the release frame is the bridge's own
+    # (a burst of 200 can also overflow the subscription's depth before the bridge sees it)
+    assert int(diag["commands_received"]) == int(diag["commands_coalesced"]) + int(diag["commands_sent"]) - 1
+    values = [d["DampingValue"] for _, d in got if d["DampingEnabled"]]
+    assert values[:-1] == sorted(values[:-1])             # the newest block each time, in order

@@ -112,6 +112,10 @@ class CommandGate:
             self.coalesced += 1
         self.pending = command
 
+    def release(self, command) -> None:
+        """Queue the bridge's own "let go" frame (not a received block: not counted)."""
+        self.pending = command
+
     def due(self, now: float):
         # 1e-4 s slack: a timer tick that lands a hair early must not wait a whole period
         if self.pending is None or now - self.last_sent < self.period - 1e-4:
@@ -304,7 +308,7 @@ class CanBridge(Node):
         if (not self.timeout_frame_sent and self.last_command_time is not None
                 and time.monotonic() - self.last_command_time > self.p["command_timeout"]):
             self.timeout_frame_sent = True
-            self.gate.offer((0.0, 1, False, False))
+            self.gate.release((0.0, 1, False, False))
             self._send_due()
 
     def _send_due(self) -> None:
@@ -318,6 +322,9 @@ class CanBridge(Node):
         self.commands_clipped += int(clipped)
         if self._send(frame):
             self.commands_sent += 1
+        # the cycle counts from when the frame went out, not from the decision: a send delayed by
+        # the scheduler must not bring the next frame closer than the DBC's cycle on the bus
+        self.gate.last_sent = time.monotonic()
 
     def on_heartbeat_tick(self) -> None:
         self._send(self.encoder.heartbeat("Suite"))
