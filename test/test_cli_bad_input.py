@@ -201,6 +201,7 @@ def test_a_recorded_part_too_large_for_memory_is_refused():
     ("--output", lambda d: d / "missing" / "run.npz", "does not exist"),
     ("--output", lambda d: d, "it is a directory"),
     ("--output", lambda d: Path("/proc/run.npz"), "cannot write"),
+    ("--output", lambda d: Path("/dev/null"), "not a regular file"),
     ("--plot", lambda d: d / "missing" / "fig.png", "does not exist"),
     ("--plot", lambda d: d / "fig.txt", "a figure file ending in .png"),
 ])

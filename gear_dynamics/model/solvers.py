@@ -28,6 +28,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from gear_dynamics.errors import ConfigError, ModelError
+from gear_dynamics.model.spec.parsing import MIN_STEPS_PER_MESH_PERIOD  # one minimum for the file and overrides
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,6 @@ METHODS = {"rk4": RK4, "dopri5": DormandPrince}
 MIN_RTOL = 1e-14
 DEFAULT_RTOL, DEFAULT_ATOL = 1e-8, 1e-10
 DEFAULT_STEPS_PER_MESH_PERIOD = 64
-MIN_STEPS_PER_MESH_PERIOD = 4             # as the model file's solver.steps_per_mesh_period
 MAX_HISTORY_BYTES = 256 * 2**20           # delay history of one Simulator (2 signals x feedback x samples)
 OPTIONS = ("method", "dt", "steps_per_mesh_period", "rtol", "atol", "sample_period")
 
