@@ -13,7 +13,7 @@ import pytest
 from ros_processes import NodeProcess
 from test_can_end_to_end import Listener, spin_until, stamp
 
-from gear_dynamics.io.can_codec import FrameEncoder, RawFrame, Rejection, RigDatabase, RigMonitor, frame_checksum
+from gear_dynamics.io.can_codec import RPM, FrameEncoder, RawFrame, Rejection, RigDatabase, RigMonitor, frame_checksum
 from gear_dynamics.io.slcan import SlcanAdapter
 
 
@@ -255,3 +255,36 @@ def test_command_frames_rate_capped_clipped_disabled_and_released(tmp_path, ros_
     assert int(diag["commands_received"]) == int(diag["commands_coalesced"]) + int(diag["commands_sent"]) - 1
     values = [d["DampingValue"] for _, d in got if d["DampingEnabled"]]
     assert values[:-1] == sorted(values[:-1])             # the newest block each time, in order
+
+
+def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_node):
+    """interface: virtual on both sides (python-can's in-process bus), the nodes built in this process."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from test_can_end_to_end import damping_block
+
+    from gear_dynamics.nodes.can_bridge import CanBridge
+    from gear_dynamics.nodes.rig_simulator import RigSimulator
+
+    def overrides(**kw):
+        return [Parameter(k, value=v) for k, v in kw.items()]
+    channel = f"vcan_test_{time.monotonic_ns()}"
+    sim = RigSimulator(context=ros_context, parameter_overrides=overrides(
+        interface="virtual", channel=channel, profile="constant", speed_rpm=2500.0, publish_measured=False))
+    bridge = CanBridge(context=ros_context, parameter_overrides=overrides(interface="virtual", channel=channel))
+    lis = Listener(ros_node, raw=False)
+    ex = SingleThreadedExecutor(context=ros_context)
+    for n in (sim, bridge, ros_node):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: len(lis.drive) > 20, 20)
+        assert all(m.motor_speed == pytest.approx(2500 * RPM, abs=1e-9) and m.source_id == channel
+                   for m in lis.drive)
+        lis.cmd_pub.publish(damping_block(-42.5, 0))
+        assert spin_until(ex, lambda: sim.latest_command is not None and sim.latest_command.value == -42.5, 10)
+        assert sim.latest_command.enabled and sim.commands_received >= 1
+    finally:
+        ex.shutdown()
+        for n in (sim, bridge):
+            n.close()
+            n.destroy_node()

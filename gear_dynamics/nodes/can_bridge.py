@@ -126,8 +126,9 @@ class CommandGate:
 
 
 class CanBridge(Node):
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_kwargs):
+        # node_kwargs (context, parameter_overrides) let a test run the node in its own process
+        super().__init__(NODE_NAME, **node_kwargs)
         from gear_dynamics_msgs.msg import CanFrame, DampingCommand, DriveState
         self.p = declare_parameters(self, PARAMS)
         self.db = RigDatabase(self.p["dbc_path"] or None)

@@ -272,8 +272,9 @@ PARAMS = [
 
 
 class RigSimulator(Node):
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_kwargs):
+        # node_kwargs (context, parameter_overrides) let a test run the node in its own process
+        super().__init__(NODE_NAME, **node_kwargs)
         p = self.p = declare_parameters(self, PARAMS)
         self.db = RigDatabase(p["dbc_path"] or None)
         self.profile = from_parameters(p["profile"], speed_rpm=p["speed_rpm"], end_rpm=p["end_rpm"],
