@@ -145,6 +145,11 @@ def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_execu
     # raw frames: each /rig/drive message comes from a 0x100 frame on /rig/can/rx with the same stamp and bytes
     rx_ids = {f.id for f in lis.rx}
     assert {0x100, 0x110, 0x701, 0x702} <= rx_ids <= set(db.by_id)
+    # the DBC's cycle times on the bus: status every 10 ms, heartbeats every 100 ms (median intervals;
+    # a tick the loaded machine delays moves one frame, not the schedule)
+    for ident, cycle in ((0x100, 0.01), (0x110, 0.01), (0x701, 0.1), (0x702, 0.1)):
+        ts = np.array(sorted(stamp(f) for f in lis.rx if f.id == ident))
+        assert np.median(np.diff(ts)) == pytest.approx(cycle, rel=0.2), hex(ident)
     by_stamp = {(stamp(f), f.id): f for f in lis.rx}
     for m in drive[::10]:
         f = by_stamp[(stamp(m), 0x100)]
