@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# The main job: set up (idempotently), then run the suite's main task.
-# For now that is an offline simulation of the reference gear pair with the
-# gear-dynamics CLI (see README.md, "Engine"); later it becomes the rig simulator
-# driving the whole ROS graph into a recorded bag and a report.
+# The main job: set up (idempotently), then run the live demo: the rig simulator drives
+# the whole suite over CAN (slcan on a pty) for about 20 s, everything is recorded to a
+# bag in bags/demo_<UTC time>/bag, and the run report (real-time factor, regimes and
+# verdicts over speed, the controller's effect) and the model-versus-rig validation of
+# that bag are written beside it (README.md, "The main job").
 # Extra arguments replace the default CLI arguments:
 #   bash tools/main.sh
-#   bash tools/main.sh validate config/models/gear_pair.yaml
+#   bash tools/main.sh up --profile suite --duration 30 --report
+#   bash tools/main.sh simulate gear_pair --duration 200 --discard 100
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${GEAR_DYNAMICS_VENV:-$REPO/.venv}"
@@ -19,6 +21,6 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(shuf -i 1-101 -n 1)}"
 
 cd "$REPO"
 if [ "$#" -eq 0 ]; then
-    set -- simulate config/models/gear_pair.yaml --duration 314.1592653589793 --discard 1884.9555921538758 --plot bags/gear_pair.png
+    set -- up --profile demo --report
 fi
 exec "$VENV/bin/gear-dynamics" "$@"

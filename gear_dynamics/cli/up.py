@@ -59,4 +59,23 @@ def run(args) -> int:
             return code or 1
         summary = write_run_report(bag, run_dir / "report")
         print(summary, flush=True)
+        validation = _validate_against_rig(bag, profile, run_dir / "validation")
+        if validation:
+            code = code or validation
     return code
+
+
+def _validate_against_rig(bag: Path, profile, out: Path) -> int:
+    """Model versus rig for a run whose bag holds a measured stream (/rig/measured): validate-bag."""
+    from gear_dynamics.io.bag import BagReader
+    if "/rig/measured" not in BagReader(bag).topics():
+        print("[up] no /rig/measured in the bag: no model-versus-rig validation", flush=True)
+        return 0
+    model = next((n.params.get("model") for n in profile.nodes if n.executable == "gear_model" and
+                  "model" in n.params), None)
+    if model is None:
+        from gear_dynamics.nodes.gear_model import PARAMS
+        model = next(p.default for p in PARAMS if p.name == "model")
+    from gear_dynamics.cli import main as cli_main
+    print(f"[up] model versus rig: gear-dynamics validate-bag {bag} --model {model} --report {out}", flush=True)
+    return cli_main(["validate-bag", str(bag), "--model", str(model), "--report", str(out)])
