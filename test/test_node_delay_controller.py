@@ -29,7 +29,7 @@ TAU_D, TAU_V = 0.00173, 0.0009        # 17.3 -> 17 samples, 9 samples
 N_D, N_V = 17, 9
 BASE = dict(model="amt_two_speed", mesh="first", displacement_gain=G_D, velocity_gain=G_V,
             displacement_delay=TAU_D, velocity_delay=TAU_V, sample_period=H, washout_hz=0.0,
-            command_limit=1e9, rate_limit=1e15, input_timeout=0.6, fault_hold=1.0,
+            command_limit=1e9, rate_limit=1e15, input_timeout=1.5, fault_hold=1.0,
             operating_point_settle=0.0)
 
 

@@ -174,6 +174,7 @@ class DelayController(Node):
                                             f" although {self.prediction.summary()} (allow_unstable)")
         self.get_logger().info(f"~/enable {request.data}: {response.message}")
         self.update_health()
+        self.diag.publish_now()              # a switch is news even when the level stays the same
         return response
 
     def on_state(self, msg) -> None:
