@@ -182,3 +182,111 @@ def test_a_diverging_model_resets_goes_error_and_keeps_running(probe, tmp_path):
     speeds = np.concatenate([b.pinion_speed for b in blocks])
     assert np.all(np.isfinite(speeds)) and np.max(np.abs(speeds)) <= 150.0
     assert speeds[-1] == pytest.approx(100.0, rel=1e-12)
+
+
+def _damping_block(first_index, values):
+    from gear_dynamics_msgs.msg import DampingCommand
+    msg = DampingCommand(sample_period=T, first_sample_index=first_index, mesh_name="first", enabled=True,
+                         unit=DampingCommand.UNIT_FORCE, command_limit=math.inf, rate_limit=math.inf)
+    msg.command = [float(v) for v in values]
+    msg.displacement_term = [0.0] * len(values)
+    msg.velocity_term = [float(v) for v in values]
+    return msg
+
+
+def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
+    """Commands for samples ahead of the model (as a controller's are, by the actuation delay)
+    act sample-exact: the online DTE equals the offline replay with the same commands, and
+    differs from the replay without them."""
+    from gear_dynamics.nodes import topics
+    from gear_dynamics_msgs.msg import DampingCommand
+    cmd_pub = probe.node.create_publisher(DampingCommand, topics.DAMPING_CMD, topics.qos())
+    node = _start({"damping_mesh": "first", "actuation_delay": 0.06, "input_delay": 0.04})
+    sent_cmds = []
+    try:
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0 and cmd_pub.get_subscription_count() > 0
+                       and len(p.states["first"]) > 0, 30, "gear_model subscribed and streaming")
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(250.0, 5.0)] * 400), kwargs={"ahead": 1.0})
+        feeder.start()
+        time.sleep(1.0)
+        with probe.lock:
+            now_index = probe.states["first"][-1].first_sample_index
+        n = 400
+        start = now_index + 8000                     # 0.4 s ahead of the model
+        for k in range(5):                           # 0.1 s of a 600 Hz, 40 N force, then nothing
+            first = start + k * n
+            values = 40.0 * np.sin(2 * np.pi * 600.0 * T * (first + np.arange(n)))
+            cmd_pub.publish(_damping_block(first, values))
+            sent_cmds.append((first, values, True))
+        feeder.join()
+        time.sleep(1.5)
+    finally:
+        assert node.stop() == 0, node.log()
+    with probe.lock:
+        blocks = list(probe.states["first"])
+        sent = list(probe.sent)
+    _, t0_ns = _contiguous(blocks)
+    d = probe.last_diag("gear_model")[3]
+    assert d["late_command_samples"] == "0" and d["late_inputs"] == "0", d
+    cfg = LiveModelConfig(model="amt_two_speed", drive_mode="speed", sample_period=T, block_duration=BLOCK,
+                          brake_dof="gear4.theta", damping_mesh="first", actuation_delay=0.06)
+
+    def drive_input():
+        di = DriveInput(max_speed=1600.0, max_torque=5000.0, input_delay=0.04, input_timeout=0.5, safe_ramp=2.0)
+        for m in sent:
+            di.offer(DriveSample((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t0_ns) * 1e-9,
+                                 m.motor_speed, m.motor_torque, m.brake_torque))
+        return di
+    n_blocks = (blocks[-1].first_sample_index + len(blocks[-1].dte)) // cfg.samples_per_block
+    with_cmd = {r.first_sample_index: r for r in replay(cfg, drive_input(), 0.0, n_blocks, sent_cmds)}
+    without = {r.first_sample_index: r for r in replay(cfg, drive_input(), 0.0, n_blocks)}
+    scale = max(np.max(np.abs(b.dte)) for b in blocks)
+    worst = max(float(np.max(np.abs(np.asarray(b.dte) - with_cmd[b.first_sample_index].block.mesh("first").dte)))
+                for b in blocks) / scale
+    effect = max(float(np.max(np.abs(with_cmd[i].block.mesh("first").dte - without[i].block.mesh("first").dte)))
+                 for i in with_cmd) / scale
+    assert worst <= 1e-9, f"online vs offline with the same commands: {worst:.3g}"
+    assert effect > 1e-3, f"the commands did not act: {effect:.3g}"
+    # the force acted from sample index + 1200 (0.06 s) on: before it the runs are identical
+    applied = [i for i in with_cmd if np.any(with_cmd[i].damping != 0.0)]
+    assert min(applied) <= start + 1200 < min(applied) + n
+    first_block = with_cmd[min(applied)]
+    k0 = start + 1200 - first_block.first_sample_index
+    assert np.all(first_block.damping[:k0] == 0.0)
+    assert first_block.damping[k0] == pytest.approx(40.0 * math.sin(2 * math.pi * 600.0 * T * start), abs=1e-12)
+
+
+def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(probe):
+    model = _start({"damping_mesh": "first"})
+    others = [NodeProcess("mesh_analyzer"), NodeProcess("delay_controller")]
+    try:
+        for o in others:
+            o.wait_ready(120)
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 700))
+        feeder.start()
+        time.sleep(2.5)
+        with probe.lock:
+            n_before = len(probe.states["first"])
+        time.sleep(2.0)
+        with probe.lock:
+            rate_before = (len(probe.states["first"]) - n_before) / 2.0
+        for o in others:
+            o.kill()
+        time.sleep(0.5)
+        with probe.lock:
+            n_after = len(probe.states["first"])
+        time.sleep(2.0)
+        with probe.lock:
+            rate_after = (len(probe.states["first"]) - n_after) / 2.0
+        feeder.join()
+        assert model.alive()
+    finally:
+        for o in others:
+            o.stop()
+        assert model.stop() == 0, model.log()
+    with probe.lock:
+        blocks = list(probe.states["first"])
+    _contiguous(blocks)
+    # 50 blocks/s of stream: the rate after the kill is the rate before it
+    assert rate_after >= 0.8 * rate_before and rate_after >= 0.8 * (1.0 / BLOCK) * 0.8, (rate_before, rate_after)

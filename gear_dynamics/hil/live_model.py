@@ -14,7 +14,8 @@ block needs, so a recorded run replays offline to the same numbers (``replay``):
 * damping commands: per-sample values keyed by the state stream's sample index, applied as
   a force along the controlled mesh line from sample index + ``actuation_delay`` on
   (zero-order hold, the engine's actuation input). A command sample that arrives after
-  its time was integrated is late: counted, not applied.
+  its time was integrated is late: counted, not applied; with no command for more than a
+  block the force goes to zero.
 * a diverging integration resets the model to its initial state, at rest, at the block's start
   time; that block is held at rest (so the stream keeps tiling time) and the error, with the
   labelled state, is returned; the next block ramps from rest towards the target again.
@@ -93,13 +94,21 @@ class BlockResult:
 
 @dataclass
 class CommandSchedule:
-    """Damping command samples by state-stream sample index (the index they were computed for)."""
+    """Damping command samples by state-stream sample index (the index they were computed for).
+
+    A sample with no command holds the last one for at most ``hold_samples``, then the force
+    is zero: a controller that stops (killed, disabled, its input stale) must not leave a force
+    applied.
+    """
     delay_samples: int
+    hold_samples: int = 0
     values: dict = field(default_factory=dict)
     applied_until: int = 0              # samples below this index (+ delay) are integrated
     late: int = 0
     received: int = 0
+    missing: int = 0                    # samples integrated with no command (held, then zero)
     last_value: float = 0.0
+    _since: int = 0
 
     def add(self, first_index: int, commands, enabled: bool = True) -> None:
         cmds = np.zeros(len(commands)) if not enabled else np.asarray(commands, float)
@@ -119,6 +128,13 @@ class CommandSchedule:
             src = first_index + k - self.delay_samples
             if src in self.values:
                 last = self.values.pop(src)
+                self._since = 0
+            else:
+                self._since += 1
+                if self._since > self.hold_samples:
+                    last = 0.0
+                if self.received:
+                    self.missing += 1
             out[k] = last
         self.last_value = last
         self.applied_until = first_index + n
@@ -159,7 +175,7 @@ class LiveModel:
         self.model = compile_model(spec, actuators=actuators)
         self.motor_dof = spec.dof_index(drive.dof)
         self._sims: dict[int, Simulator] = {}
-        self.commands = CommandSchedule(cfg.actuation_delay_samples)
+        self.commands = CommandSchedule(cfg.actuation_delay_samples, hold_samples=cfg.samples_per_block)
         self.next_index = 0
         self.t0 = t0                     # stream time of sample 0 (ROS seconds)
         self.divergences = 0

@@ -191,6 +191,7 @@ class GearModel(Node):
                       brake_torque_target_Nm=res.target.brake_torque,
                       rejected_inputs=sum(di.rejected.values()), late_inputs=di.late,
                       late_command_samples=self.live.commands.late,
+                      missing_command_samples=self.live.commands.missing,
                       rejected_commands=self.rejected_commands,
                       damping_force_N=float(res.damping[-1]), divergences=self.live.divergences)
         for cause in REJECT_CAUSES:
