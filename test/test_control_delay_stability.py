@@ -130,7 +130,7 @@ def _quiet_amt():
 def amt_settled():
     """The quiet AMT at 6000 rpm after 0.3 s: at rest relative to its rigid rotation, both lines loaded."""
     model = compile_model(_quiet_amt())
-    sim = Simulator(model, RK4(dt=5e-6), sample_period=2e-5)
+    sim = Simulator(model, RK4(dt=5e-6), sample_period=2e-5, kernel="generic")
     st = sim.initial_state()
     block = sim.advance(st, 0.3)
     assert np.ptp(block.mesh("first").dte[-1000:]) < 1e-12          # settled
@@ -138,7 +138,7 @@ def amt_settled():
 
 
 def _generalised_forces(model, y, dt=1e-9):
-    sim = Simulator(model, RK4(dt=dt), sample_period=dt)
+    sim = Simulator(model, RK4(dt=dt), sample_period=dt, kernel="generic")
     st = sim.initial_state(y)
     sim.advance(st, dt)
     n = model.n_dof
@@ -207,7 +207,7 @@ def test_time_domain_growth_or_decay_as_predicted(amt_settled, g_v, tau, kick):
     fb = Feedback("damper", "first", 0, None, 0.0, g_v, 0.0, tau, math.inf, True)
     controlled = compile_model(dataclasses.replace(model.spec, feedback=(fb,)))
     dt = 5e-6
-    sim = Simulator(controlled, RK4(dt=dt), sample_period=dt)
+    sim = Simulator(controlled, RK4(dt=dt), sample_period=dt, kernel="generic")
     y = y0.copy()
     y[controlled.n_dof + controlled.spec.dof_index("gear1.y")] += kick
     block = sim.advance(sim.initial_state(y), 0.08)
@@ -232,3 +232,29 @@ def test_model_loop_as_gear_model_runs_it():
     assert torque_arm(model, "first", 0) == pytest.approx(20.89e-3, rel=1e-12)
     with pytest.raises(KeyError, match="nope"):
         model_loop("amt_two_speed", "first", 0, "speed", "nope")
+
+
+def test_bearing_stiffness_is_the_engines_hertz_force_derivative():
+    """ev_two_stage's pinion1 bearing alone (no damping): linearize's bearing stiffness at one cage
+    angle (cage_samples=1: angle 0, the engine's at theta = 0) = -dQ/dq of the engine's Hertz force
+    by central differences, at a displacement that loads several elements."""
+    from gear_dynamics.io.models import load_model
+    from gear_dynamics.model.linearize import bearing_stiffness
+    ev = load_model("ev_two_stage")
+    spec = dataclasses.replace(ev.spec, couplings=(), meshes=(), loads=(), drives=(), feedback=(),
+                               bearings=tuple(dataclasses.replace(b, damping=0.0) for b in ev.spec.bearings
+                                              if b.name == "pinion1_bearing"))
+    model = compile_model(spec)
+    (b,) = spec.bearings
+    iy, iz = spec.dof_index("pinion1.y"), spec.dof_index("pinion1.z")
+    y0 = np.zeros(model.n_state)
+    y0[iy], y0[iz] = 1.6 * b.radial_clearance, 0.5 * b.radial_clearance
+    K = bearing_stiffness(model, y0[:model.n_dof], cage_samples=1)
+    for j in (iy, iz):
+        h = 1e-4 * b.radial_clearance
+        yp, ym = y0.copy(), y0.copy()
+        yp[j] += h
+        ym[j] -= h
+        col = -(_generalised_forces(model, yp, dt=1e-7) - _generalised_forces(model, ym, dt=1e-7)) / (2 * h)
+        np.testing.assert_allclose(K[[iy, iz], j], col[[iy, iz]], rtol=1e-5, atol=1e-9 * np.abs(K).max())
+    assert K[iy, iy] > 0 and np.count_nonzero(K) == 4

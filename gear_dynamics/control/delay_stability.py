@@ -52,6 +52,9 @@ BAND_GAIN = 0.9          # loop-gain bound that certifies "no root with Re >= 0"
 NODES_PER_RADIAN = 0.55  # Chebyshev nodes per radian of w_band T (resolves e^{i w theta} over [-T, 0])
 MIN_NODES = 12
 MAX_NODES = 2500
+# the engine's generic kernel for the operating-point runs: compiled once for every model (a
+# kernel generated per model structure would compile again for each model a node predicts)
+KERNEL = "generic"
 NEWTON_TOL = 1e-12
 
 
@@ -312,7 +315,7 @@ def operating_point(model, settle: float, steps_per_mesh_period: int = 64, max_s
     from gear_dynamics.model.timing import step_for_mesh
     dt = min(max_step, step_for_mesh(model, steps_per_mesh_period))
     dt = settle / math.ceil(settle / dt)          # settle: a whole number of steps
-    sim = Simulator(model, RK4(dt=dt), sample_period=dt)
+    sim = Simulator(model, RK4(dt=dt), sample_period=dt, kernel=KERNEL)
     st = sim.initial_state(drive=drive) if drive else sim.initial_state()
     block = sim.advance(st, settle, drive=drive)
     tail = block.lines[len(block) // 2:, :, OUT_CONTACT]

@@ -59,7 +59,7 @@ def time_domain(model, speed: float, gain: float, effective_delay: float, durati
         spec = dataclasses.replace(spec, feedback=(Feedback("damper", MESH, LINE, None, 0.0, gain, 0.0,
                                                             effective_delay, math.inf, True),))
     m = compile_model(spec)
-    sim = Simulator(m, RK4(dt=dt), sample_period=SAMPLE_PERIOD)
+    sim = Simulator(m, RK4(dt=dt), sample_period=SAMPLE_PERIOD, kernel="generic")
     st = sim.initial_state(drive={MOTOR: speed})
     sim.advance(st, duration - tail, drive={MOTOR: speed})
     block = sim.advance(st, tail, drive={MOTOR: speed})
