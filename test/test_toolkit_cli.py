@@ -145,3 +145,19 @@ def test_multiscale_cli_peaks_follow_the_averaged_equations(tmp_path, capsys):
     assert peaks[0] < peaks[1] < peaks[2]          # table 4: the velocity gain raises the amplitude
     rc, _, err = _run(capsys, ["multiscale", "--tau-d", "T/x"])
     assert rc == 2 and "--tau-d" in err
+
+
+def test_reproduce_ev_two_stage_writes_its_document_with_the_computed_numbers(tmp_path, capsys):
+    from gear_dynamics.analysis.multiscale import PrimaryResonance
+    rc, s, _ = _run(capsys, ["reproduce", "ev-two-stage", "--output-dir", str(tmp_path), "--workers", "0",
+                             "--quiet", "--json"])
+    assert rc == 0
+    doc = (tmp_path / "ev_two_stage.md").read_text()
+    assert "gear-dynamics reproduce ev-two-stage" in doc
+    for name in s["figures"]:
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    tau = 2 * math.pi / 9
+    p = PrimaryResonance(zeta=0.05, rho2=0.05, f=0.05, g_d=0.3, tau_d=tau)
+    assert f"| 0.3 | {p.peak()[0]:+.4f} | {p.peak()[1]:.4f} |" in doc
+    rc, _, err = _run(capsys, ["reproduce", "no-such-paper"])
+    assert rc == 2 and "hypoid-axle" in err

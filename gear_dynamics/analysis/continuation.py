@@ -267,10 +267,12 @@ def plot_branches(branches: list, path, labels=None, ylabel: str = "amplitude", 
         amp = amplitudes[b_i] if amplitudes is not None else np.max(np.abs(br.x), axis=1)
         p, st = br.p, br.stable
         label = labels[b_i] if labels else None
-        for k in range(1, len(p)):
-            style = "-" if (st[k] and st[k - 1]) else "--"
-            ax.plot(p[k - 1:k + 1], amp[k - 1:k + 1], style, color=color, lw=1.3,
-                    label=label if k == 1 else None)
+        edge = np.zeros(len(st), bool)
+        edge[1:] |= st[1:] != st[:-1]
+        edge[:-1] |= st[1:] != st[:-1]
+        amp = np.asarray(amp, float)
+        ax.plot(p, np.where(st | edge, amp, np.nan), "-", color=color, lw=1.3, label=label)
+        ax.plot(p, np.where(~st | edge, amp, np.nan), "--", color=color, lw=1.3)
         for bif in br.bifurcations:
             k = bif.index
             a = np.interp(bif.p, sorted([p[k - 1], p[k]]), [amp[k - 1], amp[k]] if p[k] >= p[k - 1]

@@ -105,6 +105,17 @@ def run(args) -> int:
     return 0
 
 
+def split_by_stability(y, stable):
+    """(y where stable, y where unstable), NaN elsewhere; each keeps the points where the stability changes
+    so the solid and dashed pieces join."""
+    y = np.asarray(y, float)
+    st = np.asarray(stable, bool)
+    edge = np.zeros(len(st), bool)
+    edge[1:] |= st[1:] != st[:-1]
+    edge[:-1] |= st[1:] != st[:-1]
+    return np.where(st | edge, y, np.nan), np.where(~st | edge, y, np.nan)
+
+
 def plot_curves(curves, path, title: str = "primary resonance (multiple scales): stable solid, unstable dashed"):
     import matplotlib
     matplotlib.use("Agg")
@@ -113,10 +124,9 @@ def plot_curves(curves, path, title: str = "primary resonance (multiple scales):
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, c) in enumerate(curves):
         col = colors[i % len(colors)]
-        for k in range(1, len(c.sigma)):
-            ok = c.stable[k] and c.stable[k - 1]
-            ax.plot(c.sigma[k - 1:k + 1], c.a[k - 1:k + 1], "-" if ok else "--", color=col, lw=1.2,
-                    label=label if k == 1 else None)
+        stable, unstable = split_by_stability(c.a, c.stable)
+        ax.plot(c.sigma, stable, "-", color=col, lw=1.2, label=label)
+        ax.plot(c.sigma, unstable, "--", color=col, lw=1.2)
     ax.set_xlabel("detuning sigma = w - w0")
     ax.set_ylabel("amplitude a")
     ax.set_title(title, fontsize=9)
