@@ -186,3 +186,67 @@ def test_too_short_or_broken_windows_are_unknown():
     assert b.verdict == VERDICT_UNKNOWN and math.isnan(b.dte_mean)
     with pytest.raises(ValueError, match="differ in length"):
         analyze_window(ms.dte[:-1], ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt)
+
+
+# ------------------------------------------------------------------------ steadiness and run-ups
+
+def test_steady_tracker_counts_the_time_at_a_steady_speed():
+    from gear_dynamics.analysis.operating_point import SteadyTracker
+    dt, n, hop = 1e-4, 5000, 2000
+    tr = SteadyTracker()
+    t = np.arange(n) * dt
+
+    def window(start, f_hz, rate_hz_s=0.0):
+        return 2 * math.pi * (f_hz * (start + t) + 0.5 * rate_hz_s * (start + t) ** 2)
+
+    got = [tr.update(k * hop * dt, window(k * hop * dt, 500.0), dt) for k in range(4)]
+    assert got == pytest.approx([0.0, 0.2, 0.4, 0.6])
+    assert tr.update(0.8, window(0.8, 510.0), dt) == 0.0                 # a 2 % step between windows
+    assert tr.update(1.0, window(1.0, 510.0), dt) == 0.0                 # a new steady run starts here
+    assert tr.update(1.2, window(1.2, 510.0), dt) == pytest.approx(0.2)
+    assert tr.update(1.4, window(1.4, 510.0, rate_hz_s=5.0), dt) == 0.0   # 0.5 % rise inside the window
+    assert tr.update(1.6, window(1.6, 510.0), dt) == 0.0                 # not the ramp window's mean
+    assert tr.update(1.8, window(1.8, 510.0), dt) == 0.0
+    assert tr.update(2.0, window(2.0, 510.0), dt) == pytest.approx(0.2)
+    tr.reset()
+    assert tr.update(2.2, window(2.2, 510.0), dt) == 0.0
+
+
+def test_chaos_is_not_judged_before_the_speed_settles():
+    ms, dt = gear_pair_run(0.7, 0.2, periods=400)
+    a = analyse(ms, dt, settled_s=0.1)
+    assert (a.verdict, a.severity) == (VERDICT_STABLE, SEVERITY_WARN)     # impacts, no chaos verdict
+    assert "settling (0.1 s at this speed)" in a.verdict_reason
+
+
+@pytest.fixture(scope="module")
+def amt_run_up_1940_1960():
+    """amt_two_speed held at 1940 rpm for 1 s, then run up at 10 rpm/s for 2 s (kinematic drive)."""
+    from gear_dynamics.io.models import load_model_spec
+    from gear_dynamics.model import RK4, Simulator, compile_model
+    rpm, dt = 2 * math.pi / 60, 5e-5
+    w0 = 1940 * rpm
+    spec = load_model_spec("amt_two_speed").with_drive("motor", "speed", w0)
+    m = compile_model(spec)
+    y0 = m.initial_state()
+    y0[m.n_dof:2 * m.n_dof] *= w0 / y0[m.n_dof + spec.dof_index("input.theta")]
+    sim = Simulator(m, RK4(dt / 4), sample_period=dt)
+    st = sim.initial_state(y0)
+    held = sim.advance(st, 1.0).mesh("first")
+    ramp = sim.advance(st, 2.0, drive={"motor": (w0, w0 + 20 * rpm)}).mesh("first")
+    return held, ramp, dt
+
+
+def test_a_slow_run_up_is_not_called_chaotic_where_the_held_speed_is_periodic(amt_run_up_1940_1960):
+    """Held near 1950 rpm the loaded AMT pair is period-17 (config/stability_maps/amt_two_speed.yaml);
+    run up at 10 rpm/s (0.25 % per 0.5 s window) its section never repeats and the 0-1 test reads
+    K ~ 0.5-0.8: the window is called 'speed changing', not chaotic."""
+    held, ramp, dt = amt_run_up_1940_1960
+    n = round(0.5 / dt)
+    last_held = analyse(type(held)(*(getattr(held, f)[-n:] for f in held.__dataclass_fields__)), dt)
+    assert last_held.poincare_period == 17 and last_held.verdict == VERDICT_STABLE
+    for k in range(4):
+        w = type(ramp)(*(getattr(ramp, f)[k * n:(k + 1) * n] for f in ramp.__dataclass_fields__))
+        a = analyse(w, dt, settled_s=math.inf)
+        assert a.severity != SEVERITY_ERROR, a.verdict_reason
+        assert "speed changing" in a.verdict_reason or a.poincare_period > 0

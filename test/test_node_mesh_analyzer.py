@@ -30,7 +30,8 @@ DT_DIMLESS = 2 * math.pi / (64 * 1.6)    # RK4 step: 64 per period at w = 1.6, t
 DT = DT_DIMLESS / OMEGA_N                # s
 BLOCK = 512                              # samples per MeshStateBlock (10 ms)
 WINDOW, HOP = 0.5, 0.25                  # s
-PHASE_S = 1.0                            # s of samples per condition: two windows fully inside
+PHASE_S = 1.25                           # s of samples per condition: 4 windows fully inside, the last
+                                         # one after the analyzer's 0.5 s of settling at a new speed
 
 
 def gear_pair_samples(w, fa, seconds=PHASE_S):
@@ -177,10 +178,11 @@ def test_statistics_equal_numpy_and_levels_follow_the_conditions(rig, conditions
             arrays = conditions[name]
             first = rig.publish(arrays)
             end = first + len(arrays["dte"])
-            def two_inside(first=first, end=end):
+            def up_to_the_end(first=first, end=end):
                 got = rig.analyses_of("mesh", first, end)
-                return got if len(got) >= 2 else None
-            inside = rig.wait_for(two_inside, what=f"two analyses of '{name}'")
+                return got if got and got[-1][0] + got[-1][1].sample_count == end else None
+            inside = rig.wait_for(up_to_the_end, what=f"the analyses of '{name}' up to its last sample")
+            assert len(inside) == 4
             t_done = time.monotonic()
             for i0, m in inside:
                 s = slice(i0 - first, i0 - first + m.sample_count)
@@ -313,9 +315,11 @@ def test_a_gap_restarts_the_window_and_warns(rig, conditions):
 
 
 def test_the_shipped_params_file_starts_the_node_with_the_default_map(repo_root):
+    from gear_dynamics.analysis.stability_map import read_stability_map
+    bands = len(read_stability_map(repo_root / "config" / "stability_maps" / "amt_two_speed.yaml").bands)
     with NodeProcess("mesh_analyzer", params_file=repo_root / "config" / "mesh_analyzer.yaml") as node:
         node.wait_ready()
-        assert "amt_two_speed.yaml: amt_two_speed/first, 22 bands" in node.log()
+        assert f"amt_two_speed.yaml: amt_two_speed/first, {bands} bands" in node.log()
         assert node.stop() == 0
 
 

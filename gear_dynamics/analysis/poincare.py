@@ -22,6 +22,9 @@ PERIOD_RELATIVE_TOLERANCE = 2e-2
 # mesh cycle: the AMT model's first pair (17 teeth) sampled once per its mesh cycle is period-17.
 MAX_PERIOD = 64
 MIN_RETURNS = 3          # a period-p claim needs at least this many p-cycle returns in the window
+BEST_RETURN_FACTOR = 2.0 # a period's return distance must be within this factor of the best one,
+NOISE_FRACTION = 0.1     # or below this fraction of the tolerance (returns at the noise level: any multiple
+                         # of the period returns as closely, and the smallest is the period)
 
 
 @dataclass(frozen=True)
@@ -70,16 +73,9 @@ def poincare_section(mesh_phase, dte, dte_rate, sample_period: float, phase0: fl
     return PoincareSection(i + s, xs, vs)
 
 
-def poincare_period(points, scale=None, rel_tol: float = PERIOD_RELATIVE_TOLERANCE,
-                    max_period: int = MAX_PERIOD) -> int:
-    """Smallest p (1..max_period) with every p-step return within rel_tol x scale; 0 if none.
-
-    ``points``: (n,) or (n, d) section samples in time order. ``scale``: per coordinate spread
-    the tolerance is relative to (default: the points' own peak-to-peak; pass the signal's
-    peak-to-peak over the window so a period-1 section, whose points coincide, is judged
-    against the motion's size). 0 also when there are too few points to see MIN_RETURNS returns
-    of the shortest period.
-    """
+def return_distances(points, scale=None, max_period: int = MAX_PERIOD) -> np.ndarray:
+    """d[p-1] = max_i |P[i+p] - P[i]| / scale (largest over the coordinates) for p = 1..max_period;
+    inf where the window holds fewer than MIN_RETURNS returns of p."""
     p = np.asarray(points, float)
     if p.ndim == 1:
         p = p[:, None]
@@ -87,12 +83,33 @@ def poincare_period(points, scale=None, rel_tol: float = PERIOD_RELATIVE_TOLERAN
     if scale is None:
         scale = np.ptp(p, axis=0) if n else np.ones(p.shape[1])
     scale = np.broadcast_to(np.asarray(scale, float), (p.shape[1],)).copy()
-    tiny = np.finfo(float).tiny
-    scale[~(scale > tiny)] = 1.0     # a constant coordinate: judged in absolute terms
+    scale[~(scale > np.finfo(float).tiny)] = 1.0     # a constant coordinate: judged in absolute terms
     z = p / scale
+    d = np.full(max_period, np.inf)
     for period in range(1, max_period + 1):
-        if n < period + MIN_RETURNS:
-            return 0
-        if np.max(np.abs(z[period:] - z[:-period])) <= rel_tol:
-            return period
-    return 0
+        if n >= period + MIN_RETURNS:
+            d[period - 1] = np.max(np.abs(z[period:] - z[:-period]))
+    return d
+
+
+def poincare_period(points, scale=None, rel_tol: float = PERIOD_RELATIVE_TOLERANCE,
+                    max_period: int = MAX_PERIOD) -> int:
+    """The motion's period in section samples (1..max_period), 0 if none.
+
+    p qualifies when every p-step return is within ``rel_tol`` x ``scale`` and its return distance
+    is within BEST_RETURN_FACTOR of the best over all p <= max_period (or at the noise level,
+    below NOISE_FRACTION x rel_tol); the smallest qualifying p is the period. The second condition
+    keeps a near-coincidence from passing for the period: the AMT pair at 1100 rpm, period-17 (once
+    per pinion revolution), returns within 1.5 % of the DTE spread after 3 cycles and within 3e-5
+    after 17. ``points``: (n,) or (n, d) section samples in time order. ``scale``: per-coordinate
+    spread the tolerance is relative to (default: the points' own peak-to-peak; pass the signal's
+    peak-to-peak over the window so a period-1 section, whose points coincide, is judged against
+    the motion's size).
+    """
+    d = return_distances(points, scale, max_period)
+    finite = d[np.isfinite(d)]
+    if not len(finite):
+        return 0
+    best = float(np.min(finite))
+    ok = (d <= rel_tol) & (d <= max(BEST_RETURN_FACTOR * best, NOISE_FRACTION * rel_tol))
+    return int(np.argmax(ok)) + 1 if np.any(ok) else 0

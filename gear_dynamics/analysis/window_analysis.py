@@ -4,7 +4,8 @@
 
 - statistics (statistics.py) of DTE, mesh force and the operating point;
 - the DTE order spectrum (order_spectrum.py) and its dominant orders;
-- the Poincare section once per mesh cycle at ``poincare_phase`` and its period (poincare.py);
+- the Poincare section once per mesh cycle at ``poincare_phase`` and its period, read off the
+  section's DTE (poincare.py);
 - when the section does not repeat (or always, on request): the 0-1 test K (zero_one_test.py)
   on the section's DTE samples (one per mesh cycle, the sampling the test wants for a flow), and
   the largest Lyapunov exponent (lyapunov_series.py, Rosenstein) of the same once-per-cycle
@@ -16,11 +17,12 @@ Verdict and severity (severity uses the diagnostic levels 0 OK, 1 WARN, 2 ERROR)
 - UNKNOWN, OK: fewer than MIN_SAMPLES samples or MIN_CYCLES mesh cycles, or non-finite samples;
 - a section that repeats (period p > 0) is regular, whatever K and lambda say: a finite window of
   a long-period motion (the AMT pair is period-17, once per pinion revolution) can give K ~ 0.4;
-- UNSTABLE, ERROR: chaos: no period, and K > K_CHAOS with lambda > 0 at a steady speed (the mesh
-  frequency changed less than SPEED_CHANGE_MAX over the window: a trend in the section makes the
-  0-1 test read diffusion), or no period with a broadband order spectrum (less than
-  LINE_FRACTION_MIN of the DTE energy in the dominant lines; order tracking keeps a run-up's
-  lines sharp, so this rule holds at any speed);
+- UNSTABLE, ERROR: chaos: no period, and K > K_CHAOS with lambda > 0 at a settled speed (the mesh
+  frequency changed less than SPEED_CHANGE_MAX over the window, and had been steady for SETTLE_S
+  before it: ``settled_s``, which the caller that sees consecutive windows tracks with
+  operating_point.SteadyTracker; the 0-1 test needs a stationary series), or no period with a
+  broadband order spectrum (less than LINE_FRACTION_MIN of the DTE energy in the dominant lines;
+  order tracking keeps a run-up's lines sharp, so this rule holds at any speed);
 - STABLE, WARN: a regular response with impacts (single- or double-sided);
 - STABLE, OK: regular, no impact.
 """
@@ -47,7 +49,12 @@ K_CHAOS = 0.5                # 0-1 test: K ~ 0 regular, ~ 1 chaotic; the midpoin
 LINE_FRACTION_MIN = 0.5      # "broadband": less than half the DTE energy in the dominant lines
 SECTION_POINTS_MAX = 500     # newest section points the 0-1 test and Lyapunov use (cost cap)
 ZERO_ONE_C_COUNT = 32        # frequencies c for the live test (the paper's 100 costs 3x more)
-SPEED_CHANGE_MAX = 0.02      # relative change of the mesh frequency over the window for "steady speed"
+# Relative change of the mesh frequency over a window for "steady speed", and how long the speed must
+# have been steady before a window is judged by the 0-1 test. Run up at 10 rpm/s (0.25 % per 0.5 s
+# window near 2000 rpm) the AMT pair reads K 0.5-0.8 at speeds where it is period-17 when held; held,
+# it needs the 0.5 s the stability map discards to settle (docs/analysis.md).
+SPEED_CHANGE_MAX = 0.001
+SETTLE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -95,12 +102,14 @@ def _pct(f: float) -> str:
 def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_state, sample_period: float,
                    poincare_phase: float = 0.0, pinion_teeth: float | None = None,
                    n_dominant: int = DOMINANT_COUNT, zero_one_c_count: int = ZERO_ONE_C_COUNT,
-                   chaos_indicators_always: bool = False) -> WindowAnalysis:
+                   chaos_indicators_always: bool = False, settled_s: float = math.inf) -> WindowAnalysis:
     """Analyse one window of consecutive samples of one mesh (MeshStateBlock arrays, SI).
 
     The 0-1 test and the Lyapunov exponent are computed when the section does not repeat (they
     decide between chaos and quasi-periodic motion there) or with ``chaos_indicators_always``;
-    otherwise they are NaN (MeshAnalysis: not computed for this window).
+    otherwise they are NaN (MeshAnalysis: not computed for this window). ``settled_s``: how long
+    the speed had been steady before the window (default: settled, as in a sweep that drops its
+    transient).
     """
     arrays = [np.asarray(a, float) for a in (dte, dte_rate, mesh_force, pinion_speed, mesh_phase)]
     dte, rate, force, speed, phase = arrays
@@ -123,7 +132,10 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
     cycles = abs(phase[-1] - phase[0]) / (2 * math.pi)
     speed_change = relative_speed_change(phase, sample_period)
     scale = np.array([np.ptp(dte), np.ptp(rate)])
-    period = poincare_period(sec.points(), scale) if len(sec) else 0
+    # the period is read off the section's DTE: Hermite-interpolated it is accurate to ~1e-3 of the
+    # spread at the suite's 5e-5 s sampling, where the linearly interpolated rate, which turns within
+    # a fraction of a sample at an impact, is off by ~9 % (amt_two_speed at 1950 rpm, docs/analysis.md)
+    period = poincare_period(sec.dte, scale[0]) if len(sec) else 0
     obs = sec.dte[-SECTION_POINTS_MAX:]
     fixed_point = len(obs) > 0 and np.ptp(obs) <= PERIOD_RELATIVE_TOLERANCE * max(scale[0], np.finfo(float).tiny)
     if period > 0 and not chaos_indicators_always:
@@ -149,7 +161,8 @@ def analyze_window(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_
                 separated_fraction=regime.separated_fraction, back_side_fraction=regime.back_side_fraction,
                 pinion_teeth=st.pinion_teeth, line_fraction=spec.line_fraction,
                 section_dte=sec.dte, section_dte_rate=sec.dte_rate)
-    verdict, severity, reason = classify(cycles, period, k, lam, spec.line_fraction, regime, speed_change)
+    verdict, severity, reason = classify(cycles, period, k, lam, spec.line_fraction, regime, speed_change,
+                                         settled_s)
     return WindowAnalysis(verdict=verdict, verdict_reason=reason, severity=severity, **base)
 
 
@@ -167,7 +180,7 @@ def relative_speed_change(mesh_phase, sample_period: float) -> float:
 
 
 def classify(cycles: float, period: int, k: float, lam: float, line_fraction: float, regime,
-             speed_change: float = 0.0):
+             speed_change: float = 0.0, settled_s: float = math.inf):
     """(verdict, severity, reason) from the indicators (see the module docstring)."""
     contact = regime.name
     if regime.regime != REGIME_UNKNOWN and regime.impacts:
@@ -175,15 +188,18 @@ def classify(cycles: float, period: int, k: float, lam: float, line_fraction: fl
     if cycles < MIN_CYCLES:
         return VERDICT_UNKNOWN, SEVERITY_OK, f"not enough mesh cycles ({cycles:.1f} < {MIN_CYCLES}); {contact}"
     steady = not (speed_change > SPEED_CHANGE_MAX)
-    if period == 0 and steady and math.isfinite(k) and k > K_CHAOS and math.isfinite(lam) and lam > 0:
+    settled = steady and settled_s >= SETTLE_S
+    if period == 0 and settled and math.isfinite(k) and k > K_CHAOS and math.isfinite(lam) and lam > 0:
         return VERDICT_UNSTABLE, SEVERITY_ERROR, f"chaotic: 0-1 K {k:.2f}, Lyapunov {lam:+.3g} 1/s; {contact}"
     if period == 0 and math.isfinite(line_fraction) and line_fraction < LINE_FRACTION_MIN:
         return (VERDICT_UNSTABLE, SEVERITY_ERROR,
                 f"not periodic, broadband ({_pct(line_fraction)} of the DTE energy in the dominant lines); {contact}")
     if period:
         motion = f"period-{period}"
-    elif steady:
+    elif settled:
         motion = "not periodic (quasi-periodic or transient)"
+    elif steady:
+        motion = f"not periodic, settling ({settled_s:.1f} s at this speed)"
     else:
         motion = f"not periodic, speed changing ({_pct(speed_change)} in the window)"
     if regime.impacts:

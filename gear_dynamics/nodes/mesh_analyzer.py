@@ -23,6 +23,7 @@ import numpy as np
 from rclpy.node import Node
 
 from gear_dynamics.analysis.contact_regime import REGIME_NAMES
+from gear_dynamics.analysis.operating_point import SteadyTracker
 from gear_dynamics.analysis.sample_window import SampleWindow
 from gear_dynamics.analysis.stability_map import read_stability_map, resolve_map_path
 from gear_dynamics.analysis.statistics import speed_trend
@@ -100,6 +101,7 @@ class _Mesh:
         self.analyses = 0
         self.analysis_s = 0.0
         self.rejected = 0
+        self.steady = SteadyTracker()
 
 
 class MeshAnalyzer(Node):
@@ -142,6 +144,7 @@ class MeshAnalyzer(Node):
         elif m.window.sample_period is not None and abs(m.window.sample_period - sp) > 1e-9 * sp:
             # a new sample period: a window of the same duration in the new samples
             old, m.window = m.window, self.sample_window(sp)
+            m.steady.reset()
             m.window.gaps, m.window.dropped_samples, m.window.restarts = old.gaps, old.dropped_samples, old.restarts + 1
             self.get_logger().info(f"mesh {name!r}: window restarted (sample period {old.sample_period!r} -> {sp!r})")
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -153,6 +156,8 @@ class MeshAnalyzer(Node):
             return
         if reason == "gap":
             self.last_gap = time.monotonic()
+        if reason:
+            m.steady.reset()             # the speed may have changed while samples were missing
         if reason:
             self.get_logger().info(f"mesh {name!r}: window restarted ({reason}; {m.window.dropped_samples} "
                                    f"samples dropped so far)")
@@ -170,9 +175,11 @@ class MeshAnalyzer(Node):
         a = w.arrays
         t0 = time.perf_counter()
         teeth = self.p["pinion_teeth"] or None
+        settled_s = m.steady.update(w.stamp_ns * 1e-9, a["mesh_phase"], w.sample_period)
         wa = analyze_window(a["dte"], a["dte_rate"], a["mesh_force"], a["pinion_speed"], a["mesh_phase"],
                             a["contact_state"], w.sample_period, poincare_phase=self.p["poincare_phase"],
-                            pinion_teeth=teeth, chaos_indicators_always=self.p["chaos_indicators_always"])
+                            pinion_teeth=teeth, chaos_indicators_always=self.p["chaos_indicators_always"],
+                            settled_s=settled_s)
         band = None
         if self.map is not None and self.map.model == m.model and self.map.mesh == name:
             speed, rate = speed_trend(a["pinion_speed"], w.sample_period)
