@@ -9,8 +9,8 @@ it from this process with DriveState at 100 Hz:
    compute time per block), its deadline misses (a block finished after its end time) and the
    compute time per block, read from its /diagnostics;
 2. the latency from a DriveState published to the first /gear/state block that reflects it
-   (speed steps of +-1 rad/s around 3,000 rpm every 0.25 s; a block reflects the step when its
-   speed leaves the old value), median and p99, with the node's input_delay (the sample-and-hold
+   (speed steps of +0.5 rad/s from 3,000 rpm every 0.25 s; a block reflects the step when its
+   speed rises above the old value), median and p99, with the node's input_delay (the sample-and-hold
    delay that makes a replay of the bag exact) shown next to it;
 3. the analyzer's time per window as a fraction of the hop: `bench/bench_analyzer.py` measures it.
 
@@ -121,22 +121,24 @@ class Bench:
                     dt=float(d1["rk4_step_s"]))
 
     def latency(self, rpm, n_steps=40):
+        """Speed steps of +0.5 rad/s every 0.25 s (monotone, so a block moving above the old value
+        can only be heading for the new one): publish time -> arrival of the first such block."""
         base = rpm * RPM
         lat = []
         w = base
         for k in range(n_steps):
-            w_new = base + (1.0 if k % 2 == 0 else -1.0)
+            w_new = base + 0.5 * (k + 1)
             with self.lock:
                 n_before = len(self.blocks)
             t_pub = self.drive(w_new)
-            end = t_pub + 2.0
             got = None
-            while time.monotonic() < end and got is None:
-                self.drive(w_new) if time.monotonic() - t_pub > 0.01 else None
+            while time.monotonic() < t_pub + 2.0 and got is None:
+                if time.monotonic() - t_pub > 0.01:
+                    self.drive(w_new)
                 time.sleep(0.002)
                 with self.lock:
                     for t_arr, speed in self.blocks[n_before:]:
-                        if abs(speed - w) > 1e-9:
+                        if speed > w + 1e-9:
                             got = t_arr
                             break
             if got is not None:

@@ -1,6 +1,6 @@
 """The hypoid_axle reference model against the hypoid paper's stated values and closed forms.
 
-Paper: Karagiannis & Theodossiades, J. Vib. Acoust. 136(1), 2014 (../shared/paper-hypoid-alternative-dte.txt).
+Paper: Karagiannis & Theodossiades, J. Vib. Acoust. 136(1), 2014 (docs/references.md).
 How the lost parameters were derived or chosen: docs/models/hypoid_axle.md.
 """
 import copy

@@ -1,5 +1,5 @@
 # Two-speed AMT helical gear system, 11 DOF bending-torsion-axial (the AMT paper,
-# ../shared/paper-amt-two-speed-helical.txt, parameter table "as published").
+# docs/references.md, parameter table "as published").
 #   q = {x1, y1, x2, y2, theta_m, x3, y3, theta3, x4, y4, theta4}
 #     = {gear1.x, gear1.y, gear2.x, gear2.y, input.theta, gear3.x, gear3.y, gear3.theta,
 #        gear4.x, gear4.y, gear4.theta}     (x axial, y transverse along the line of action)

@@ -1,4 +1,4 @@
-# EV paper (/work/shared/paper-ev-two-stage-transmission.txt): two-stage helical EV
+# EV paper (docs/references.md): two-stage helical EV
 # transmission, 30 DOF, dimensionless, table 1. Every number and choice: docs/models/ev_two_stage.md.
 # The numbers are an SI design (test/test_model_ev.py: SI_DESIGN) mapped by
 # gear_dynamics/model/dimensionless.py; test_yaml_matches_si_design checks each of them.

@@ -178,9 +178,11 @@ class GearModel(Node):
             self.update_health(res, done)
 
     def update_health(self, res, now):
-        mean_compute = sum(self.compute) / len(self.compute)
+        recent = sorted(self.compute)
+        median_compute = recent[len(recent) // 2]
         di = self.drive_input
-        values = dict(realtime_factor=self.p["block_duration"] / max(mean_compute, 1e-9),
+        # stream time over the median compute time of the last 50 blocks: the headroom
+        values = dict(realtime_factor=self.p["block_duration"] / max(median_compute, 1e-9),
                       compute_ms_per_block=1e3 * res.compute_s,
                       deadline_misses=self.deadline_misses, blocks=self.blocks,
                       model_time_s=self.live.next_index * self.p["sample_period"],
