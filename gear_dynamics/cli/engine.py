@@ -40,6 +40,10 @@ def register(sub) -> None:
                     "(step, sample period, delay history) without integrating.",
         epilog=f"{_EXIT_CODES}\n\nexample:\n  gear-dynamics validate config/models/amt_two_speed.yaml")
     v.add_argument("model", help=_MODEL_HELP)
+    # --show-kernel (codegen): print the right-hand side generated for the model's structure
+    v.add_argument("--show-kernel", action="store_true",
+                   help="also print the Python source of the right-hand side generated for this model's "
+                        "structure (what the generated kernel compiles); default: off")
     v.set_defaults(run=_validate)
 
     s = sub.add_parser(
@@ -111,6 +115,10 @@ def _validate(args) -> int:
         print(f"  mesh {m.name}: {m.type}, lines {[ln.name for ln in m.lines]}, k0 {k.mean:.4g}, "
               f"1st..{k.n_harmonics} harmonics max {ripple:.4g}, half backlash {m.lines[0].backlash_half:.4g}")
     print(solver_line)
+    if getattr(args, "show_kernel", False):   # codegen: the generated right-hand side
+        from gear_dynamics.model.codegen import generate_source
+        print()
+        print(generate_source(model))
     return 0
 
 

@@ -20,29 +20,87 @@ import numpy as np
 
 from gear_dynamics.model.spec import ModelSpec
 
-ModelArrays = namedtuple("ModelArrays", [
-    "dims",            # int64[12]: see DIM_* below
-    "minv", "prescribed", "runaway_mask", "runaway",
-    "k_ptr", "k_idx", "k_val", "c_ptr", "c_idx", "c_val",
-    "mesh_phase_dof", "mesh_teeth", "mesh_freq", "mesh_phase0", "mesh_k", "mesh_e",
-    "line_mesh", "line_t0", "line_t1", "line_kfac", "line_efac", "line_b", "line_c", "line_int",
-    "term_dof", "term_mesh", "term_coef", "term_varies",
-    "brg_dof", "brg_cage_dof", "brg_par",
-    "load_dof", "load_type", "load_mesh", "load_par",
-    "drive_dof", "drive_mode",
-    "fb_line", "fb_dof", "fb_par",
-    "act_line", "act_dof",
-])
+# The compiled model, field by field (MuJoCo mjmodel.h style). Shapes use the dims:
+# n = n_dof, L = lines, M = meshes, T = line terms, B = bearings, D = loads, R = drives,
+# F = feedback terms, A = actuators, H = harmonic order, NS = n_state; nnz = CSR entries.
+# "none" is the marker for an absent index. Columns of 2-D arrays have names below.
+_FIELDS = (
+    ("dims", "int64[13]: the counts, indexed by DIM_*"),
+    ("minv", "float[n]: 1 / mass or 1 / inertia of each DOF"),
+    ("prescribed", "int64[n]: index of the speed drive that prescribes the DOF, none -1"),
+    ("runaway_mask", "int64[NS]: 1 where |y| is checked against the runaway limit (velocities, "
+                     "translations, integral DTEs), 0 elsewhere (spin angles)"),
+    ("runaway", "float[1]: the runaway limit"),
+    ("k_ptr", "int64[n+1]: CSR row pointers of the linear stiffness matrix K"),
+    ("k_idx", "int64[nnz_K]: CSR column (DOF) of each stiffness entry"),
+    ("k_val", "float[nnz_K]: stiffness entries (N/m, N m/rad)"),
+    ("c_ptr", "int64[n+1]: CSR row pointers of the linear damping matrix C (couplings + bearing damping)"),
+    ("c_idx", "int64[nnz_C]: CSR column (DOF) of each damping entry"),
+    ("c_val", "float[nnz_C]: damping entries"),
+    ("mesh_phase_dof", "int64[M]: DOF whose angle x teeth is the mesh phase, none -1 (phase = freq t)"),
+    ("mesh_teeth", "float[M]: pinion teeth (0 for a time-driven phase)"),
+    ("mesh_freq", "float[M]: phase rate of a time-driven mesh (rad per time unit), 0 otherwise"),
+    ("mesh_phase0", "float[M]: phase at q = 0 / t = 0 (rad)"),
+    ("mesh_k", "float[M, 1+2H]: stiffness series, columns SER_MEAN, SER_COS+j-1, SER_SIN(H)+j-1"),
+    ("mesh_e", "float[M, 1+2H]: static transmission error series, same columns"),
+    ("line_mesh", "int64[L]: mesh of each line"),
+    ("line_t0", "int64[L]: first term of the line (terms line_t0..line_t1-1)"),
+    ("line_t1", "int64[L]: one past its last term"),
+    ("line_kfac", "float[L]: line stiffness = line_kfac x k(Phi)"),
+    ("line_efac", "float[L]: line transmission error = line_efac x e(Phi)"),
+    ("line_b", "float[L]: half backlash"),
+    ("line_c", "float[L]: mesh damping along the line"),
+    ("line_int", "int64[L]: state index of the line's integral DTE, none -1 (conventional form)"),
+    ("term_dof", "int64[T]: DOF of each term of DTE = sum a(Phi) q - e"),
+    ("term_mesh", "int64[T]: mesh whose phase the coefficient follows"),
+    ("term_coef", "float[T, 1+2H]: coefficient series a(Phi), columns as mesh_k"),
+    ("term_varies", "int64[T]: 1 if a(Phi) has a non-zero harmonic, 0 for a constant coefficient"),
+    ("brg_dof", "int64[B, 3]: radial y, z and axial x DOF (columns BD_Y, BD_Z, BD_X); x none -1"),
+    ("brg_cage_dof", "int64[B]: DOF whose angle drives the cage (x BRG_RATIO), none -1"),
+    ("brg_par", "float[B, 7]: columns BRG_K, BRG_N, BRG_CLEAR, BRG_Z (element count), BRG_GAMMA, "
+                "BRG_RATIO, BRG_RATE"),
+    ("load_dof", "int64[D]: DOF the load acts on"),
+    ("load_type", "int64[D]: LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME or LOAD_ROAD"),
+    ("load_mesh", "int64[D]: mesh of a LOAD_HARMONIC_MESH load, none -1"),
+    ("load_par", "float[D, 6]: columns by kind: constant LD_VALUE; harmonic in a mesh phase LD_AMP, "
+                 "LD_ORDER, LD_PHASE, LD_COS, LD_SIN (cos/sin of the phase); harmonic in time LD_AMP, "
+                 "LD_FREQ, LD_PHASE; road load LD_C0, LD_C1, LD_WREG (tanh speed scale); unused 0"),
+    ("drive_dof", "int64[R]: DOF of each drive"),
+    ("drive_mode", "int64[R]: DRIVE_TORQUE or DRIVE_SPEED"),
+    ("fb_line", "int64[F]: line whose DTE the feedback reads and acts along, none -1"),
+    ("fb_dof", "int64[F]: DOF read and actuated when fb_line is none, none -1"),
+    ("fb_par", "float[F, 6]: columns FB_GD, FB_GV, FB_TAUD, FB_TAUV, FB_LIMIT (1e300 = none), FB_ENABLED"),
+    ("act_line", "int64[A]: line an actuator pushes along, none -1"),
+    ("act_dof", "int64[A]: DOF an actuator pushes on when act_line is none, none -1"),
+)
+ModelArrays = namedtuple("ModelArrays", [name for name, _ in _FIELDS])
+ModelArrays.__doc__ = "Compiled model arrays.\n\n" + "\n".join(f"{n}: {d}" for n, d in _FIELDS)
 
 DIM_NDOF, DIM_NLINE, DIM_NMESH, DIM_NTERM, DIM_NBRG, DIM_NLOAD, DIM_NDRIVE, DIM_NFB, DIM_NINT, \
     DIM_NSTATE, DIM_H, DIM_EOFF, DIM_NACT = range(13)
+N_DIMS = 13
 
 LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME, LOAD_ROAD = range(4)
 DRIVE_TORQUE, DRIVE_SPEED = 0, 1
+NONE = -1   # the "no index" marker of every int64 index array
+# series columns (mesh_k, mesh_e, term_coef): mean, cos of order j at SER_COS + j - 1, sin at 1 + H + j - 1
+SER_MEAN, SER_COS = 0, 1
+# brg_dof columns
+BD_Y, BD_Z, BD_X = range(3)
 # brg_par columns
 BRG_K, BRG_N, BRG_CLEAR, BRG_Z, BRG_GAMMA, BRG_RATIO, BRG_RATE = range(7)
+N_BRG_PAR = 7
+# load_par columns (they overlap: each kind uses its own)
+LD_VALUE = LD_AMP = 0
+LD_ORDER = LD_FREQ = 1
+LD_PHASE = 2
+LD_COS = LD_C0 = 3
+LD_SIN = LD_C1 = 4
+LD_WREG = 5
+N_LOAD_PAR = 6
 # fb_par columns
 FB_GD, FB_GV, FB_TAUD, FB_TAUV, FB_LIMIT, FB_ENABLED = range(6)
+N_FB_PAR = 6
 N_ENERGY = 4
 
 
@@ -152,7 +210,7 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
         return np.concatenate([[series.mean], c, s])
 
     M = len(spec.meshes)
-    mesh_phase_dof = np.full(M, -1, np.int64)
+    mesh_phase_dof = np.full(M, NONE, np.int64)
     mesh_teeth = np.zeros(M)
     mesh_freq = np.zeros(M)
     mesh_phase0 = np.zeros(M)
@@ -176,7 +234,7 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
                 term_rows.append((dof[term.dof], mi, packed(term.coefficient),
                                   term.coefficient.n_harmonics > 0 and bool(
                                       np.any(term.coefficient.cos) or np.any(term.coefficient.sin))))
-            integral = -1
+            integral = NONE
             if line.dte_form == "integral":
                 integral = 2 * n + n_int
                 n_int += 1
@@ -193,24 +251,25 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
     loads = spec.loads
     load_dof = np.array([dof[ld.dof] for ld in loads], np.int64)
     load_type = np.zeros(len(loads), np.int64)
-    load_mesh = np.full(len(loads), -1, np.int64)
-    load_par = np.zeros((len(loads), 6))
+    load_mesh = np.full(len(loads), NONE, np.int64)
+    load_par = np.zeros((len(loads), N_LOAD_PAR))
     for i, ld in enumerate(loads):
         if ld.type == "constant":
             load_type[i] = LOAD_CONSTANT
-            load_par[i, 0] = ld.value
+            load_par[i, LD_VALUE] = ld.value
         elif ld.type == "harmonic" and ld.mesh is not None:
             load_type[i] = LOAD_HARMONIC_MESH
             load_mesh[i] = mesh_index[ld.mesh]
-            load_par[i, :5] = (ld.amplitude, ld.order, ld.phase, math.cos(ld.phase), math.sin(ld.phase))
+            load_par[i, [LD_AMP, LD_ORDER, LD_PHASE, LD_COS, LD_SIN]] = (
+                ld.amplitude, ld.order, ld.phase, math.cos(ld.phase), math.sin(ld.phase))
         elif ld.type == "harmonic":
             load_type[i] = LOAD_HARMONIC_TIME
-            load_par[i, :3] = (ld.amplitude, ld.frequency, ld.phase)
+            load_par[i, [LD_AMP, LD_FREQ, LD_PHASE]] = (ld.amplitude, ld.frequency, ld.phase)
         else:
             load_type[i] = LOAD_ROAD
-            load_par[i, 3:6] = (ld.c0, ld.c1, ld.speed_regularization)
+            load_par[i, [LD_C0, LD_C1, LD_WREG]] = (ld.c0, ld.c1, ld.speed_regularization)
 
-    prescribed = np.full(n, -1, np.int64)
+    prescribed = np.full(n, NONE, np.int64)
     drive_dof = np.array([dof[d.dof] for d in spec.drives], np.int64)
     drive_mode = np.array([DRIVE_SPEED if d.mode == "speed" else DRIVE_TORQUE for d in spec.drives], np.int64)
     for i, d in enumerate(spec.drives):
@@ -218,23 +277,23 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
             prescribed[dof[d.dof]] = i
 
     B = len(spec.bearings)
-    brg_dof = np.full((B, 3), -1, np.int64)
-    brg_cage_dof = np.full(B, -1, np.int64)
-    brg_par = np.zeros((B, 7))
+    brg_dof = np.full((B, 3), NONE, np.int64)
+    brg_cage_dof = np.full(B, NONE, np.int64)
+    brg_par = np.zeros((B, N_BRG_PAR))
     for i, b in enumerate(spec.bearings):
-        brg_dof[i, 0] = dof[b.dof_y]
-        brg_dof[i, 1] = dof[b.dof_z]
+        brg_dof[i, BD_Y] = dof[b.dof_y]
+        brg_dof[i, BD_Z] = dof[b.dof_z]
         if b.dof_x is not None:
-            brg_dof[i, 2] = dof[b.dof_x]
+            brg_dof[i, BD_X] = dof[b.dof_x]
         if b.cage_dof is not None:
             brg_cage_dof[i] = dof[b.cage_dof]
         brg_par[i] = (b.contact_stiffness, b.exponent, b.radial_clearance, b.elements, b.contact_angle,
                       b.cage_ratio, b.cage_rate)
 
     F = len(spec.feedback)
-    fb_line = np.full(F, -1, np.int64)
-    fb_dof = np.full(F, -1, np.int64)
-    fb_par = np.zeros((F, 6))
+    fb_line = np.full(F, NONE, np.int64)
+    fb_dof = np.full(F, NONE, np.int64)
+    fb_par = np.zeros((F, N_FB_PAR))
     for i, fb in enumerate(spec.feedback):
         if fb.mesh is not None:
             fb_line[i] = line_lookup[(fb.mesh, fb.line)]
@@ -245,8 +304,8 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
 
     actuators = tuple(actuators)
     A = len(actuators)
-    act_line = np.full(A, -1, np.int64)
-    act_dof = np.full(A, -1, np.int64)
+    act_line = np.full(A, NONE, np.int64)
+    act_dof = np.full(A, NONE, np.int64)
     seen = set()
     for i, act in enumerate(actuators):
         if act.name in seen:
@@ -258,7 +317,8 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
             mesh_lines = [ln.name for ln in spec.meshes[mesh_index[act.mesh]].lines]
             li = mesh_lines.index(act.line) if isinstance(act.line, str) and act.line in mesh_lines else act.line
             if not isinstance(li, int) or not 0 <= li < len(mesh_lines):
-                raise KeyError(f"actuator {act.name!r}: mesh {act.mesh!r} has no line {act.line!r}; lines: {mesh_lines}")
+                raise KeyError(f"actuator {act.name!r}: mesh {act.mesh!r} has no line {act.line!r}; "
+                               f"lines: {mesh_lines}")
             act_line[i] = line_lookup[(act.mesh, li)]
         else:
             if act.dof not in dof:

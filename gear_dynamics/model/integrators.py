@@ -1,18 +1,34 @@
 """Numba integration loops over the generic kernel: fixed-step RK4 and Dormand-Prince 5(4).
 
 Both write samples on a uniform output grid and feed the delay history on a
-uniform grid. Status codes: 0 ok, 1 NaN/inf, 2 runaway, 3 step-size underflow,
-4 step budget exhausted.
+uniform grid. Status codes: kernel.STATUS_* (ok, NaN/inf, runaway, step-size
+underflow, step budget exhausted).
+
+codegen.py compiles rk4_run, _dopri_stages and dopri_run again around a generated
+right-hand side, from their source here (codegen._LOOPS), and imports the other names they
+use from this module (codegen._SHARED): a new global used by those loops goes there too.
 """
 from __future__ import annotations
 
 import numpy as np
-from gear_dynamics.model.jit import jit_kernel
 
 from gear_dynamics.model.compiled import DIM_EOFF, DIM_NFB
-from gear_dynamics.model.kernel import event_values, history_push, rhs, rhs_call, set_step_start, state_ok
-
-STATUS_OK, STATUS_NONFINITE, STATUS_RUNAWAY, STATUS_UNDERFLOW, STATUS_BUDGET = range(5)
+from gear_dynamics.model.jit import jit_kernel
+from gear_dynamics.model.kernel import (  # noqa: F401  (STATUS_* re-exported for callers)
+    HM_N,
+    HM_T0,
+    STATUS_BUDGET,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_RUNAWAY,
+    STATUS_UNDERFLOW,
+    event_values,
+    history_push,
+    rhs,
+    rhs_call,
+    set_step_start,
+    state_ok,
+)
 
 
 @jit_kernel
@@ -40,6 +56,7 @@ def rk4_run(M, y, t0, dt, n_steps, decim, drv, act, hist, hmeta,
     ns = y.shape[0]
     push = M.dims[DIM_NFB] > 0
     n_samp = 0
+    until_sample = 0    # a countdown, not step % decim: that is an integer division every step
     for step in range(n_steps):
         t = t0 + step * dt
         set_step_start(act, t)
@@ -57,9 +74,12 @@ def rk4_run(M, y, t0, dt, n_steps, decim, drv, act, hist, hmeta,
             if stage == 0:
                 if push:
                     history_push(hist, hmeta, fb_out, t)
-                if step % decim == 0 and n_samp < out_t.shape[0]:
-                    _record(n_samp, t, y, line_out, fb_out, out_t, out_y, out_lines, out_fb)
-                    n_samp += 1
+                if until_sample == 0:
+                    if n_samp < out_t.shape[0]:
+                        _record(n_samp, t, y, line_out, fb_out, out_t, out_y, out_lines, out_fb)
+                        n_samp += 1
+                    until_sample = decim
+                until_sample -= 1
         for i in range(ns):
             y[i] += dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
         st = state_ok(M, y)
@@ -208,7 +228,7 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
     if n_samples > 0:
         _record(0, t, y, line_out, fb_out, out_t, out_y, out_lines, out_fb)
         n_samp = 1
-    if push and hmeta[2] == 0:
+    if push and hmeta[HM_N] == 0:
         history_push(hist, hmeta, fb_out, t)
     n_g = event_values(M, t, y, ws, mv, tv, g0) if use_events else 0
     steps = 0
@@ -277,7 +297,7 @@ def dopri_run(M, y, t0, t_end, h, rtol, atol, h_max, h_min, max_steps, use_event
             n_samp += 1
         if push:
             while True:
-                th_ = hmeta[0] + hmeta[2] * hist_dt
+                th_ = hmeta[HM_T0] + hmeta[HM_N] * hist_dt
                 if th_ > t_new:
                     break
                 _dense(y, k, h_taken, (th_ - t) / h_taken, ysamp)

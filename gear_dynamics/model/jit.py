@@ -20,7 +20,7 @@ from numba import njit
 from numba.core import caching
 
 _MODEL_DIR = Path(__file__).resolve().parent
-_KERNEL_SOURCES = ("jit.py", "compiled.py", "kernel.py", "integrators.py")
+_KERNEL_SOURCES = ("jit.py", "compiled.py", "kernel.py", "integrators.py", "codegen_intrinsics.py")
 
 
 @lru_cache(maxsize=1)
@@ -49,8 +49,8 @@ class _KernelStampMixin:
         return super().from_function(py_func, py_file)
 
 
-_InTree = getattr(caching, "InTreeCacheLocator", None) or getattr(caching, "_InTreeCacheLocator")
-_UserWide = getattr(caching, "UserWideCacheLocator", None) or getattr(caching, "_UserWideCacheLocator")
+_InTree = getattr(caching, "InTreeCacheLocator", None) or caching._InTreeCacheLocator
+_UserWide = getattr(caching, "UserWideCacheLocator", None) or caching._UserWideCacheLocator
 
 
 class KernelInTreeCacheLocator(_KernelStampMixin, _InTree):
@@ -61,7 +61,7 @@ class KernelUserWideCacheLocator(_KernelStampMixin, _UserWide):
     """The user-wide numba cache, for read-only installs (e.g. a rig PC's /opt)."""
 
 
-_impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+_impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
 for _cls in (KernelUserWideCacheLocator, KernelInTreeCacheLocator):
     if _cls not in _impl._locator_classes:
         _impl._locator_classes.insert(0, _cls)

@@ -10,17 +10,63 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from gear_dynamics.model.compiled import (
+    BD_X,
+    BD_Y,
+    BD_Z,
+    BRG_CLEAR,
+    BRG_GAMMA,
+    BRG_K,
+    BRG_N,
+    BRG_RATE,
+    BRG_RATIO,
+    BRG_Z,
+    DIM_EOFF,
+    DIM_H,
+    DIM_NACT,
+    DIM_NBRG,
+    DIM_NDOF,
+    DIM_NDRIVE,
+    DIM_NFB,
+    DIM_NLINE,
+    DIM_NLOAD,
+    DIM_NMESH,
+    DIM_NTERM,
+    DRIVE_SPEED,
+    FB_ENABLED,
+    FB_GD,
+    FB_GV,
+    FB_LIMIT,
+    FB_TAUD,
+    FB_TAUV,
+    LD_AMP,
+    LD_C0,
+    LD_C1,
+    LD_COS,
+    LD_FREQ,
+    LD_ORDER,
+    LD_PHASE,
+    LD_SIN,
+    LD_VALUE,
+    LD_WREG,
+    LOAD_CONSTANT,
+    LOAD_HARMONIC_MESH,
+    LOAD_HARMONIC_TIME,
+    SER_COS,
+    SER_MEAN,
+)
 from gear_dynamics.model.jit import jit_kernel
 
-from gear_dynamics.model.compiled import (
-    BRG_CLEAR, BRG_GAMMA, BRG_K, BRG_N, BRG_RATE, BRG_RATIO, BRG_Z, DIM_EOFF, DIM_H, DIM_NBRG,
-    DIM_NACT, DIM_NDOF, DIM_NDRIVE, DIM_NFB, DIM_NLINE, DIM_NLOAD, DIM_NMESH, DIM_NTERM, DRIVE_SPEED, FB_ENABLED, FB_GD,
-    FB_GV, FB_LIMIT, FB_TAUD, FB_TAUV, LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME,
-)
-
+# integration status, returned by state_ok and the integrators (0 = ok)
+STATUS_OK, STATUS_NONFINITE, STATUS_RUNAWAY, STATUS_UNDERFLOW, STATUS_BUDGET = range(5)
 # line_out columns
 OUT_DTE, OUT_RATE, OUT_FORCE, OUT_CONTACT = 0, 1, 2, 3
+N_LINE_OUT = 4
+# drv columns (one row per drive): value at DRV_T0, rate of change within the block, block start time
+DRV_VALUE, DRV_RATE, DRV_T0 = 0, 1, 2
+N_DRV = 3
+# tv columns (one row per line term): coefficient a(Phi), da/dPhi
+TV_A, TV_DA = 0, 1
 # fb_out columns: command, displacement term, velocity term, signal s(t), signal rate s'(t), saturated
 FBO_U, FBO_DISP, FBO_VEL, FBO_S, FBO_SDOT, FBO_SAT = 0, 1, 2, 3, 4, 5
 N_FB_OUT = 6
@@ -39,13 +85,13 @@ ACT_T0, ACT_DT, ACT_TSTEP, ACT_V0 = 0, 1, 2, 3
 @jit_kernel(inline="always")
 def _series(coef, row, H, ws, m):
     """Value and d/dPhi of a packed series [mean, cos_1..H, sin_1..H] at mesh m's phase."""
-    v = coef[row, 0]
+    v = coef[row, SER_MEAN]
     d = 0.0
     for j in range(H):
         cj = ws[m, j]
         sj = ws[m, H + j]
-        a = coef[row, 1 + j]
-        b = coef[row, 1 + H + j]
+        a = coef[row, SER_COS + j]
+        b = coef[row, SER_COS + H + j]
         v += a * cj + b * sj
         d += (j + 1) * (b * cj - a * sj)
     return v, d
@@ -86,11 +132,11 @@ def mesh_phases(M, t, y, ws, mv, tv):
     for tt in range(M.dims[DIM_NTERM]):
         if M.term_varies[tt]:
             a, da = _series(M.term_coef, tt, H, ws, M.term_mesh[tt])
-            tv[tt, 0] = a
-            tv[tt, 1] = da
+            tv[tt, TV_A] = a
+            tv[tt, TV_DA] = da
         else:
-            tv[tt, 0] = M.term_coef[tt, 0]
-            tv[tt, 1] = 0.0
+            tv[tt, TV_A] = M.term_coef[tt, SER_MEAN]
+            tv[tt, TV_DA] = 0.0
 
 
 @jit_kernel(inline="always")
@@ -103,10 +149,10 @@ def line_deflection(M, l, y, mv, tv):
     rate_a = 0.0
     for t in range(M.line_t0[l], M.line_t1[l]):
         d = M.term_dof[t]
-        a = tv[t, 0]
+        a = tv[t, TV_A]
         conv += a * y[d]
         rate_q += a * y[n + d]
-        rate_a += tv[t, 1] * y[d]
+        rate_a += tv[t, TV_DA] * y[d]
     efac = M.line_efac[l]
     te_rate = efac * mv[m, MV_DE] * mv[m, MV_RATE]
     k = M.line_int[l]
@@ -173,16 +219,16 @@ def bearing_frame(M, b, t, y):
     if M.brg_cage_dof[b] >= 0:
         cage += M.brg_par[b, BRG_RATIO] * y[M.brg_cage_dof[b]]
     z_el = int(M.brg_par[b, BRG_Z])
-    ix = M.brg_dof[b, 2]
+    ix = M.brg_dof[b, BD_X]
     ax = y[ix] if ix >= 0 else 0.0
-    return (M.brg_dof[b, 0], M.brg_dof[b, 1], ix, z_el, math.cos(M.brg_par[b, BRG_GAMMA]),
+    return (M.brg_dof[b, BD_Y], M.brg_dof[b, BD_Z], ix, z_el, math.cos(M.brg_par[b, BRG_GAMMA]),
             math.sin(M.brg_par[b, BRG_GAMMA]), ax, math.cos(cage), math.sin(cage),
             math.cos(2.0 * math.pi / z_el), math.sin(2.0 * math.pi / z_el))
 
 
 @jit_kernel(inline="always")
 def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
-    """dy = f(t, y). drv[d] = (value at drv[d,2], rate): drive inputs ramp linearly within a block;
+    """dy = f(t, y). drv[d] = (value at DRV_T0, rate, DRV_T0): drive inputs ramp linearly within a block;
     act[a] = actuation input a per sample (see ACT_*), held over each sample interval.
 
     Inlined at numba IR level into the integrator loops (one call site each): a
@@ -222,7 +268,7 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
         c = M.line_c[l]
         F = k * fb + c * xd
         for tt in range(M.line_t0[l], M.line_t1[l]):
-            Q[M.term_dof[tt]] -= tv[tt, 0] * F
+            Q[M.term_dof[tt]] -= tv[tt, TV_A] * F
         ki = M.line_int[l]
         if ki >= 0:
             dy[ki] = xd
@@ -245,7 +291,8 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
                 ct, st = ct * cp - st * sp, st * cp + ct * sp
             d = (y[iy] * ct + y[iz] * st) * cg + ax * sg - M.brg_par[b, BRG_CLEAR]
             if d > 0.0:
-                fe = M.brg_par[b, BRG_K] * (d * math.sqrt(d) if M.brg_par[b, BRG_N] == 1.5 else d ** M.brg_par[b, BRG_N])
+                fe = M.brg_par[b, BRG_K] * (d * math.sqrt(d) if M.brg_par[b, BRG_N] == 1.5
+                                            else d ** M.brg_par[b, BRG_N])
                 fy += fe * cg * ct
                 fz += fe * cg * st
                 fx += fe * sg
@@ -261,26 +308,27 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
         d = M.load_dof[i]
         lt = M.load_type[i]
         if lt == LOAD_CONSTANT:
-            f = M.load_par[i, 0]
+            f = M.load_par[i, LD_VALUE]
         elif lt == LOAD_HARMONIC_MESH:
             m = M.load_mesh[i]
-            o = int(M.load_par[i, 1])
+            o = int(M.load_par[i, LD_ORDER])
             if o <= H:   # cos(o Phi + psi) from the mesh's cos/sin table: no extra transcendental
-                f = M.load_par[i, 0] * (ws[m, o - 1] * M.load_par[i, 3] - ws[m, H + o - 1] * M.load_par[i, 4])
+                f = M.load_par[i, LD_AMP] * (ws[m, o - 1] * M.load_par[i, LD_COS]
+                                             - ws[m, H + o - 1] * M.load_par[i, LD_SIN])
             else:
-                f = M.load_par[i, 0] * math.cos(o * mv[m, MV_PHASE] + M.load_par[i, 2])
+                f = M.load_par[i, LD_AMP] * math.cos(o * mv[m, MV_PHASE] + M.load_par[i, LD_PHASE])
         elif lt == LOAD_HARMONIC_TIME:
-            f = M.load_par[i, 0] * math.cos(M.load_par[i, 1] * t + M.load_par[i, 2])
+            f = M.load_par[i, LD_AMP] * math.cos(M.load_par[i, LD_FREQ] * t + M.load_par[i, LD_PHASE])
         else:  # road load, resistive: -(C0 sgn(w) + C1 w|w|), sgn regularised by tanh
             w = y[n + d]
-            f = -(M.load_par[i, 3] * math.tanh(w / M.load_par[i, 5]) + M.load_par[i, 4] * w * abs(w))
+            f = -(M.load_par[i, LD_C0] * math.tanh(w / M.load_par[i, LD_WREG]) + M.load_par[i, LD_C1] * w * abs(w))
         Q[d] += f
         p_ext += f * y[n + d]
 
     # torque drives
     for i in range(M.dims[DIM_NDRIVE]):
         if M.drive_mode[i] != DRIVE_SPEED:
-            u = drv[i, 0] + drv[i, 1] * (t - drv[i, 2])
+            u = drv[i, DRV_VALUE] + drv[i, DRV_RATE] * (t - drv[i, DRV_T0])
             Q[M.drive_dof[i]] += u
             p_ext += u * y[n + M.drive_dof[i]]
 
@@ -312,7 +360,7 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
         fb_out[f, FBO_SAT] = sat
         if l >= 0:
             for tt in range(M.line_t0[l], M.line_t1[l]):
-                a = tv[tt, 0]
+                a = tv[tt, TV_A]
                 Q[M.term_dof[tt]] += a * u
                 p_ext += a * u * y[n + M.term_dof[tt]]
         else:
@@ -334,7 +382,7 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
         l = M.act_line[a_]
         if l >= 0:
             for tt in range(M.line_t0[l], M.line_t1[l]):
-                a = tv[tt, 0]
+                a = tv[tt, TV_A]
                 Q[M.term_dof[tt]] += a * u
                 p_ext += a * u * y[n + M.term_dof[tt]]
         else:
@@ -345,10 +393,10 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
     for i in range(n):
         pd = M.prescribed[i]
         if pd >= 0:
-            w = drv[pd, 0] + drv[pd, 1] * (t - drv[pd, 2])
+            w = drv[pd, DRV_VALUE] + drv[pd, DRV_RATE] * (t - drv[pd, DRV_T0])
             dy[i] = w
-            dy[n + i] = drv[pd, 1]
-            reaction = drv[pd, 1] / M.minv[i] - Q[i]
+            dy[n + i] = drv[pd, DRV_RATE]
+            reaction = drv[pd, DRV_RATE] / M.minv[i] - Q[i]
             p_ext += reaction * w
         else:
             dy[i] = y[n + i]
@@ -402,12 +450,12 @@ def set_step_start(act, t):
 
 @jit_kernel(inline="always")
 def state_ok(M, y):
-    """0 if y is finite and inside the runaway limit, 1 for NaN/inf, 2 for runaway."""
+    """STATUS_OK if y is finite and inside the runaway limit, STATUS_NONFINITE, STATUS_RUNAWAY."""
     lim = M.runaway[0]
     for i in range(y.shape[0]):
         v = y[i]
         if not math.isfinite(v):
-            return 1
+            return STATUS_NONFINITE
         if M.runaway_mask[i] and abs(v) > lim:
-            return 2
-    return 0
+            return STATUS_RUNAWAY
+    return STATUS_OK

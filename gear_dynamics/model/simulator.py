@@ -19,6 +19,18 @@ stream computed sample by sample acts sample-exact::
 
 A state carries into another Simulator of the same model (another RK4 step, a speed
 that a run-up has changed) with ``other.adopt(state)``.
+
+Kernels: ``Simulator(..., kernel="generated")`` (the default) integrates with a right-hand
+side generated for the model's structure (codegen.py: loops unrolled, compiled once per
+structure and cached on disk); ``kernel="generic"`` with the one kernel for every model
+(kernel.py), the reference the generated one is tested against. Both give the same numbers.
+
+Work arrays belong to the state (``SimState.scratch``, like MuJoCo's mjData), not to the
+Simulator, so one Simulator steps any number of states, interleaved or from threads.
+
+``advance(state, duration, record=False)`` integrates without allocating samples: for
+sweeps, shooting and transients. It returns a Block with zero samples (its arrays have
+the usual trailing shapes) and the step counts; the final state is ``state`` itself.
 """
 from __future__ import annotations
 
@@ -28,32 +40,91 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gear_dynamics.errors import IntegrationDivergedError, SolverError
-from gear_dynamics.model.compiled import DIM_H, DIM_NTERM, DRIVE_SPEED, CompiledModel
-from gear_dynamics.model.integrators import (
-    STATUS_BUDGET, STATUS_NONFINITE, STATUS_OK, STATUS_RUNAWAY, STATUS_UNDERFLOW, dopri_run, rk4_run,
-)
+from gear_dynamics.model import integrators
+from gear_dynamics.model.compiled import DIM_H, DIM_NTERM, DRIVE_SPEED, FB_TAUD, FB_TAUV, CompiledModel
 from gear_dynamics.model.kernel import (
-    ACT_DT, ACT_T0, ACT_TSTEP, ACT_V0, HM_CAP, HM_H, HM_N, HM_T0, N_FB_OUT, N_MV, OUT_CONTACT, OUT_DTE, OUT_FORCE, OUT_RATE,
+    ACT_DT,
+    ACT_T0,
+    ACT_TSTEP,
+    ACT_V0,
+    DRV_RATE,
+    DRV_T0,
+    DRV_VALUE,
+    HM_CAP,
+    HM_H,
+    HM_N,
+    HM_T0,
+    MV_E,
+    N_DRV,
+    N_FB_OUT,
+    N_LINE_OUT,
+    N_MV,
+    OUT_CONTACT,
+    OUT_DTE,
+    OUT_FORCE,
+    OUT_RATE,
+    STATUS_BUDGET,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_RUNAWAY,
+    STATUS_UNDERFLOW,
+    TV_A,
+    mesh_phases,
     n_events,
 )
 from gear_dynamics.model.solvers import RK4, DormandPrince
 
-
 MAX_BLOCK_BYTES = 4 * 2**30   # sample memory of one block; beyond it advance() refuses up front
+KERNELS = ("generated", "generic")
+
+
+class Scratch:
+    """Work arrays of the integrators for one state of one model (MuJoCo's mjData part).
+
+    Nothing in here carries over between blocks (every block recomputes what it reads),
+    so a copied state gets fresh scratch and a state may move between Simulators.
+    """
+
+    def __init__(self, model: CompiledModel):
+        a = model.arrays
+        n, ns = model.n_dof, model.n_state
+        L, F, Mn = len(model.lines), len(model.spec.feedback), len(model.spec.meshes)
+        H = int(a.dims[DIM_H])
+        self.model = model
+        self.ws = np.zeros((max(Mn, 1), 2 * H))                    # cos/sin(j Phi) per mesh
+        self.mv = np.zeros((max(Mn, 1), N_MV))                     # mesh values, kernel.MV_*
+        self.tv = np.zeros((max(int(a.dims[DIM_NTERM]), 1), 2))     # term coefficients, kernel.TV_*
+        self.Q = np.zeros(n)                                       # generalised forces
+        self.line_out = np.zeros((L, N_LINE_OUT))
+        self.fb_out = np.zeros((F, N_FB_OUT))
+        self.line_tmp = np.zeros((L, N_LINE_OUT))
+        self.fb_tmp = np.zeros((F, N_FB_OUT))
+        self.k = np.zeros((7, ns))                                 # Runge-Kutta stages
+        self.vec = [np.zeros(ns) for _ in range(6)]                # ytmp, y5, err, ysamp, dscratch, spare
+        ng = max(n_events(a), 1)
+        self.g = (np.zeros(ng), np.zeros(ng), np.zeros(ng))        # switching functions
+        self.counters = np.zeros(4, np.int64)                      # accepted, rejected, events, evaluations
 
 
 @dataclass
 class SimState:
-    """Mutable simulation data: time, state vector, drive inputs and the delay history."""
+    """Mutable simulation data: time, state vector, drive inputs, the delay history and the
+    integrators' work arrays (``scratch``, made on first use for the state's model)."""
     t: float
     y: np.ndarray
     drive: np.ndarray                 # current input value per drive
     hist: np.ndarray                  # (n_feedback, 2, capacity)
-    hmeta: np.ndarray                 # t_first, spacing, n_pushed, capacity
+    hmeta: np.ndarray                 # kernel.HM_*: t_first, spacing, n_pushed, capacity
     h: float = 0.0                    # adaptive: next step size
+    scratch: Scratch | None = field(default=None, repr=False, compare=False)
 
-    def copy(self) -> "SimState":
+    def copy(self) -> SimState:
         return SimState(self.t, self.y.copy(), self.drive.copy(), self.hist.copy(), self.hmeta.copy(), self.h)
+
+    def scratch_for(self, model: CompiledModel) -> Scratch:
+        if self.scratch is None or self.scratch.model is not model:
+            self.scratch = Scratch(model)
+        return self.scratch
 
 
 @dataclass(frozen=True)
@@ -116,13 +187,22 @@ class Simulator:
     """Integrates one CompiledModel with one solver, block by block."""
 
     def __init__(self, model: CompiledModel, solver, sample_period: float | None = None,
-                 history_spacing: float | None = None):
+                 history_spacing: float | None = None, kernel: str = "generated"):
         if not isinstance(solver, (RK4, DormandPrince)):
             raise TypeError(f"solver must be RK4 or DormandPrince, got {type(solver).__name__}")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel = {kernel!r}: expected one of {KERNELS}")
         self.model = model
         self.solver = solver
+        self.kernel = kernel
+        if kernel == "generated":
+            from gear_dynamics.model.codegen import kernel_module
+            self._loops = kernel_module(model)
+        else:
+            self._loops = integrators
         a = model.arrays
-        delays = [d for d in np.concatenate([a.fb_par[:, 2], a.fb_par[:, 3]]) if d > 0] if len(a.fb_par) else []
+        delays = [d for d in np.concatenate([a.fb_par[:, FB_TAUD], a.fb_par[:, FB_TAUV]]) if d > 0] \
+            if len(a.fb_par) else []
         self.min_delay = min(delays) if delays else math.inf
         max_delay = max(delays) if delays else 0.0
         if isinstance(solver, RK4):
@@ -146,20 +226,6 @@ class Simulator:
             raise ValueError(f"sample_period = {sample_period!r}: expected > 0")
         self.sample_period = float(sample_period)
         self.history_capacity = int(math.ceil(max_delay / self.history_spacing)) + 8 if max_delay > 0 else 1
-        n, ns = model.n_dof, model.n_state
-        L, F, Mn = len(model.lines), len(model.spec.feedback), len(model.spec.meshes)
-        H = int(a.dims[DIM_H])
-        self._ws = (np.zeros((max(Mn, 1), 2 * H)), np.zeros((max(Mn, 1), N_MV)),
-                    np.zeros((max(int(a.dims[DIM_NTERM]), 1), 2)), np.zeros(n))
-        self._line_out = np.zeros((L, 4))
-        self._fb_out = np.zeros((F, N_FB_OUT))
-        self._line_tmp = np.zeros((L, 4))
-        self._fb_tmp = np.zeros((F, N_FB_OUT))
-        self._k = np.zeros((7, ns))
-        self._vec = [np.zeros(ns) for _ in range(6)]
-        ng = max(n_events(a), 1)
-        self._g = (np.zeros(ng), np.zeros(ng), np.zeros(ng))
-        self._counters = np.zeros(4, np.int64)
 
     # -- state -------------------------------------------------------------------------------------------
     def initial_state(self, y0: np.ndarray | None = None, t0: float = 0.0, drive: dict | None = None,
@@ -191,7 +257,7 @@ class Simulator:
         hmeta = np.array([t0, self.history_spacing, 0.0, float(self.history_capacity)])
         h0 = self.solver.first_step if isinstance(self.solver, DormandPrince) and self.solver.first_step \
             else self.sample_period / 4
-        return SimState(float(t0), y, drive, hist, hmeta, h0)
+        return SimState(float(t0), y, drive, hist, hmeta, h0, Scratch(self.model))
 
     def adopt(self, state: SimState) -> SimState:
         """``state`` (from a Simulator of the same model, any solver or step) as a state of this one.
@@ -229,21 +295,22 @@ class Simulator:
         out.hmeta[:] = (t_new[0], self.history_spacing, float(n_new), float(self.history_capacity))
         return out
 
-    def with_solver(self, solver) -> "Simulator":
-        """A Simulator of the same model and sample period with another solver (e.g. RK4 step)."""
-        return Simulator(self.model, solver, self.sample_period)
+    def with_solver(self, solver) -> Simulator:
+        """A Simulator of the same model, sample period and kernel with another solver (e.g. RK4 step)."""
+        return Simulator(self.model, solver, self.sample_period, kernel=self.kernel)
 
     def _init_integral_dte(self, y, t0):
         """Start each integral DTE at the conventional value, so both forms agree at t0."""
         a = self.model.arrays
         if not np.any(a.line_int >= 0):
             return
-        from gear_dynamics.model.kernel import MV_E, mesh_phases
-        ws, mv, tv, _ = self._ws
+        sc = Scratch(self.model)
+        ws, mv, tv = sc.ws, sc.mv, sc.tv
         mesh_phases(a, t0, y, ws, mv, tv)
         for l in np.nonzero(a.line_int >= 0)[0]:
             terms = range(a.line_t0[l], a.line_t1[l])
-            conventional = sum(tv[t, 0] * y[a.term_dof[t]] for t in terms) - a.line_efac[l] * mv[a.line_mesh[l], MV_E]
+            conventional = (sum(tv[t, TV_A] * y[a.term_dof[t]] for t in terms)
+                            - a.line_efac[l] * mv[a.line_mesh[l], MV_E])
             y[a.line_int[l]] = conventional
 
     def drive_names(self) -> list[str]:
@@ -264,10 +331,10 @@ class Simulator:
                 start[i] = end[i] = float(value)
         if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end))):
             raise ValueError(f"drive inputs must be finite, got start={start}, end={end}")
-        drv = np.zeros((len(names), 3))
-        drv[:, 0] = start
-        drv[:, 1] = (end - start) / duration
-        drv[:, 2] = state.t
+        drv = np.zeros((len(names), N_DRV))
+        drv[:, DRV_VALUE] = start
+        drv[:, DRV_RATE] = (end - start) / duration
+        drv[:, DRV_T0] = state.t
         n = self.model.n_dof
         e_ext = self.model.energy_offset + 2
         for i, d in enumerate(spec.drives):
@@ -286,7 +353,7 @@ class Simulator:
         """Memory the samples of ``duration`` take (time, states, line and feedback outputs)."""
         n_samples = int(round(duration / self.sample_period))
         m = self.model
-        return 8 * n_samples * (1 + m.n_state + 4 * len(m.lines) + N_FB_OUT * len(m.spec.feedback))
+        return 8 * n_samples * (1 + m.n_state + N_LINE_OUT * len(m.lines) + N_FB_OUT * len(m.spec.feedback))
 
     def check_sample_memory(self, duration: float) -> None:
         """Refuse, before integrating anything, samples that would not fit MAX_BLOCK_BYTES."""
@@ -307,7 +374,8 @@ class Simulator:
         act[:, ACT_TSTEP] = state.t
         for key, value in (actuation or {}).items():
             if key not in names:
-                raise KeyError(f"no actuator named {key!r}; actuators: {names or '(none: compile_model(actuators=...))'}")
+                raise KeyError(f"no actuator named {key!r}; "
+                               f"actuators: {names or '(none: compile_model(actuators=...))'}")
             v = np.asarray(value, dtype=float)
             if v.ndim == 0:
                 v = np.full(n_samples, float(v))
@@ -320,7 +388,7 @@ class Simulator:
         return act
 
     def advance(self, state: SimState, duration: float, drive: dict | None = None,
-                actuation: dict | None = None) -> Block:
+                actuation: dict | None = None, record: bool = True) -> Block:
         """Integrate ``state`` in place over ``duration``; returns the block's samples.
 
         ``drive`` maps drive names to a value held over the block or a (start, end)
@@ -330,6 +398,8 @@ class Simulator:
         tile the sample intervals, so the hold is exact; a Dormand-Prince step that straddles a
         sample boundary uses the value at its start (cap ``max_step`` at the sample period for
         sample-exact actuation).
+        ``record=False``: no samples are allocated or written (the final state is ``state``);
+        the Block returned has zero samples and the step counts. The trajectory is the same.
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration = {duration!r}: expected a time > 0")
@@ -337,25 +407,31 @@ class Simulator:
         if n_samples < 1 or abs(n_samples * self.sample_period - duration) > 1e-9 * duration:
             raise ValueError(f"duration {duration!r} must be a whole multiple of the sample period "
                              f"{self.sample_period!r}")
-        self.check_sample_memory(duration)
+        if record:
+            self.check_sample_memory(duration)
+        elif 8 * n_samples * len(self.model.actuators) > MAX_BLOCK_BYTES:
+            raise ValueError(f"the actuation values of {duration:g} time units would not fit "
+                             f"{MAX_BLOCK_BYTES / 2**30:.0f} GiB: advance in shorter blocks")
         model, a = self.model, self.model.arrays
         ns, L, F = model.n_state, len(model.lines), len(model.spec.feedback)
         act = self._actuation_array(state, actuation, n_samples)
         drv = self._drive_array(state, drive, duration)
-        out_t = np.zeros(n_samples)
-        out_y = np.zeros((n_samples, ns))
-        out_lines = np.zeros((n_samples, L, 4))
-        out_fb = np.zeros((n_samples, F, N_FB_OUT))
-        ws, mv, tv, Q = self._ws
-        v = self._vec
-        self._counters[:] = 0
+        n_out = n_samples if record else 0
+        out_t = np.zeros(n_out)
+        out_y = np.zeros((n_out, ns))
+        out_lines = np.zeros((n_out, L, N_LINE_OUT))
+        out_fb = np.zeros((n_out, F, N_FB_OUT))
+        sc = state.scratch_for(model)
+        v = sc.vec
+        sc.counters[:] = 0
         t_start = state.t
+        loops = self._loops
         if isinstance(self.solver, RK4):
             n_steps = n_samples * self.decimation
-            status, steps, n_done, t_reached = rk4_run(
+            status, steps, n_done, t_reached = loops.rk4_run(
                 a, state.y, state.t, self.solver.dt, n_steps, self.decimation, drv, act, state.hist, state.hmeta,
-                ws, mv, tv, Q, self._k[:4], v[0],
-                self._line_out, self._fb_out, self._line_tmp, self._fb_tmp, out_t, out_y, out_lines, out_fb)
+                sc.ws, sc.mv, sc.tv, sc.Q, sc.k[:4], v[0],
+                sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, out_t, out_y, out_lines, out_fb)
             rejected = events = 0
             evals = 4 * steps
         else:
@@ -364,20 +440,21 @@ class Simulator:
             if math.isfinite(self.min_delay):
                 h_max = min(h_max, self.min_delay - self.history_spacing)
             t_end = state.t + duration
-            status, t_reached, h_next, n_done = dopri_run(
+            status, t_reached, h_next, n_done = loops.dopri_run(
                 a, state.y, state.t, t_end, state.h, s.rtol, s.atol, h_max, s.min_step, s.max_steps, s.events,
-                self.sample_period, n_samples, self.history_spacing, drv, act, state.hist, state.hmeta,
-                ws, mv, tv, Q, self._k, v[0], v[1], v[2], v[3], v[4], *self._g,
-                self._line_out, self._fb_out, self._line_tmp, self._fb_tmp, out_t, out_y, out_lines, out_fb,
-                self._counters)
+                self.sample_period, n_out, self.history_spacing, drv, act, state.hist, state.hmeta,
+                sc.ws, sc.mv, sc.tv, sc.Q, sc.k, v[0], v[1], v[2], v[3], v[4], *sc.g,
+                sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, out_t, out_y, out_lines, out_fb,
+                sc.counters)
             state.h = h_next
-            steps, rejected, events, evals = (int(c) for c in self._counters)
+            steps, rejected, events, evals = (int(c) for c in sc.counters)
         if status != STATUS_OK:
             self._raise(status, t_reached, state.y, out_t, out_y, n_done)
         state.t = t_start + duration
+        actuation_held = act[:, ACT_V0:].T.copy() if record else np.zeros((0, len(model.actuators)))
         return Block(t_start, self.sample_period, out_t, out_y, out_lines, out_fb, model,
                      steps=steps, rejected=rejected, events=events, rhs_evaluations=evals,
-                     actuation=act[:, ACT_V0:].T.copy())
+                     actuation=actuation_held)
 
     def _raise(self, status, t, y, out_t, out_y, n_done):
         names = self.model.state_names
@@ -403,5 +480,5 @@ class Simulator:
         """Convenience: integrate from ``state`` (or the initial state), dropping the first ``discard`` time."""
         state = self.initial_state() if state is None else state
         if discard > 0:
-            self.advance(state, discard, drive)
+            self.advance(state, discard, drive, record=False)
         return self.advance(state, duration, drive)

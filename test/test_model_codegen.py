@@ -1,0 +1,356 @@
+"""Generated kernels against the generic kernel: the same trajectories, to 1e-12 relative.
+
+The generic kernel (kernel.py) is the reference; codegen.py writes a right-hand side per
+model structure. Every reference model and a seeded random set of small models (random
+DOF counts and axes, generic meshes with time- or angle-driven phases, Fourier orders,
+exactly-zero coefficients, integral-DTE lines, couplings, Hertzian bearings with and
+without an axial DOF and a cage DOF, all four load kinds, torque and speed drives,
+delayed feedback with limits, actuators on lines and DOFs) go through both kernels with
+RK4 and with Dormand-Prince (event location on), and every recorded state, line output
+and feedback output must agree.
+
+Mutation check (run by hand on codegen.py, never committed), each one caught by this file:
+  * ``Q{d} -= ... * F`` -> ``+=`` in the line forces: every model with a mesh fails;
+  * the sin product dropped from the stiffness series (``a`` instead of ``a + b``): amt_two_speed
+    and random models with phased harmonics fail;
+  * the angle-addition recurrence ``c_j = c_{j-1} c_1 - s_{j-1} s_1`` with ``+``: random models
+    with orders >= 2 fail;
+  * the bearing element rotation left out (``if el > 0`` branch dropped): ev_two_stage and the
+    random bearing models fail;
+  * the road-load tanh threshold 22 -> 2 in codegen_intrinsics: test_tanh_fast_path fails;
+  * ``p_d += cl * xd * xd`` dropped: the energy state E_damped differs, every model fails.
+"""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gear_dynamics.io.models import load_model
+from gear_dynamics.model import RK4, DormandPrince, Simulator, compile_model, parse_model
+from gear_dynamics.model.codegen import generate_source, kernel_module, structure_key
+from gear_dynamics.model.codegen_intrinsics import sincos, tanh_
+from gear_dynamics.model.compiled import BD_X, DIM_H, FB_LIMIT, Actuator
+from gear_dynamics.model.timing import step_for_mesh
+
+REFERENCE = ("gear_pair", "amt_two_speed", "hypoid_axle", "ev_two_stage")
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def assert_same_block(a, b, what):
+    for name in ("time", "states", "lines", "feedback"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, (what, name)
+        if x.size == 0:
+            continue
+        # relative to each column's own scale over the block (a DTE of 1e-5 m next to an angle of 100 rad)
+        scale = np.max(np.abs(x), axis=0, keepdims=True) + 1e-300
+        err = np.max(np.abs(x - y) / scale)
+        assert err <= 1e-12, f"{what}: {name} differ by {err:.3g} (relative)"
+
+
+def run_both(model, solver, duration, sample_period, actuation=None, blocks=2):
+    out = {}
+    for kernel in ("generic", "generated"):
+        sim = Simulator(model, solver, sample_period=sample_period, kernel=kernel)
+        state = sim.initial_state()
+        got = []
+        for _ in range(blocks):   # two blocks: state, drives and delay history carried between them
+            got.append(sim.advance(state, duration, actuation=actuation))
+        out[kernel] = (got, state)
+    return out
+
+
+def compare(out, what):
+    (ga, sa), (gb, sb) = out["generic"], out["generated"]
+    for i, (a, b) in enumerate(zip(ga, gb)):
+        assert_same_block(a, b, f"{what} block {i}")
+    np.testing.assert_allclose(sb.y, sa.y, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(sb.hist, sa.hist, rtol=1e-12, atol=1e-300)
+
+
+def _reference_step(name):
+    """The model and its RK4 step: the file's dt, else its steps per period of the fastest mesh (64 default)."""
+    model = load_model(name)
+    opts = model.spec.solver
+    return model, opts.get("dt") or step_for_mesh(model, int(opts.get("steps_per_mesh_period", 64)))
+
+
+@pytest.mark.parametrize("name", REFERENCE)
+def test_reference_models_rk4(name):
+    model, dt = _reference_step(name)
+    out = run_both(model, RK4(dt), 200 * dt, 4 * dt)
+    compare(out, f"{name} rk4")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", REFERENCE)
+def test_reference_models_dormand_prince(name):
+    model, dt = _reference_step(name)
+    out = run_both(model, DormandPrince(rtol=1e-8, atol=1e-12, events=True), 100 * dt, 4 * dt)
+    compare(out, f"{name} dopri5")
+
+
+# -- randomised small models ---------------------------------------------------------------------------------
+def random_model(seed: int):
+    """A small dimensionless model whose structure is drawn from ``seed`` (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    bodies, dofs, thetas, trans = [], [], [], []
+    for b in range(int(rng.integers(1, 4))):
+        axes = sorted(rng.choice(["x", "y", "z", "theta"], size=int(rng.integers(1, 4)), replace=False).tolist())
+        body = {"name": f"b{b}", "dofs": axes}
+        if any(a != "theta" for a in axes):
+            body["mass"] = float(rng.uniform(0.8, 2.0))
+        if "theta" in axes:
+            body["inertia"] = float(rng.uniform(0.8, 2.0))
+        bodies.append(body)
+        for a in axes:
+            dofs.append(f"b{b}.{a}")
+            (thetas if a == "theta" else trans).append(f"b{b}.{a}")
+
+    def series(max_order, mean):
+        harm = []
+        for o in sorted(set(rng.integers(1, max_order + 1, size=int(rng.integers(0, 3))).tolist())):
+            if rng.random() < 0.5:
+                harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3))})   # phase 0: no sin part
+            else:
+                harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3)),
+                             "phase_rad": float(rng.uniform(-3, 3))})
+        return {"mean": mean, "harmonics": harm}
+
+    meshes = []
+    for m in range(int(rng.integers(1, 3))):
+        mesh = {"name": f"m{m}", "type": "generic", "backlash_half": float(rng.choice([0.0, 0.05, 0.2])),
+                "damping": {"coefficient": float(rng.uniform(0.05, 0.3))},
+                "stiffness": series(3, float(rng.uniform(1.0, 3.0)))}
+        if thetas and rng.random() < 0.5:
+            mesh["phase"] = {"dof": str(rng.choice(thetas))}
+            mesh["teeth_pinion"] = int(rng.integers(1, 4))
+        else:
+            mesh["phase"] = {"frequency": float(rng.uniform(0.5, 2.0)), "offset_rad": float(rng.uniform(0, 1))}
+        if rng.random() < 0.5:
+            te = series(2, 0.0)
+            if te["harmonics"]:
+                mesh["transmission_error"] = te
+        lines = []
+        for li in range(int(rng.integers(1, 3))):
+            terms = {}
+            for d in rng.choice(dofs, size=int(rng.integers(1, min(3, len(dofs)) + 1)), replace=False):
+                terms[str(d)] = (float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5)) if rng.random() < 0.6
+                                 else series(2, float(rng.uniform(0.5, 1.5))))
+            line = {"name": f"l{li}", "terms": terms}
+            if rng.random() < 0.3:
+                line["dte_form"] = "integral"
+            lines.append(line)
+        mesh["lines"] = lines
+        meshes.append(mesh)
+
+    data = {"model": {"name": f"random{seed}", "units": "dimensionless", "runaway_limit": 1e6},
+            "bodies": bodies, "meshes": meshes}
+    couplings = []
+    for i in range(int(rng.integers(0, 3))):
+        if len(dofs) >= 2:
+            a, b = rng.choice(dofs, size=2, replace=False)
+            couplings.append({"name": f"c{i}", "between": [str(a), str(b)],
+                              "stiffness": float(rng.uniform(0.5, 2)), "damping": float(rng.uniform(0, 0.2))})
+        couplings.append({"name": f"g{i}", "dof": str(rng.choice(dofs)), "stiffness": float(rng.uniform(0.5, 2)),
+                          "damping": float(rng.uniform(0.0, 0.2))})
+    data["couplings"] = couplings
+    bearings = []
+    for b in bodies:
+        if "y" in b["dofs"] and "z" in b["dofs"] and rng.random() < 0.8:
+            brg = {"name": f"brg_{b['name']}", "y": f"{b['name']}.y", "z": f"{b['name']}.z",
+                   "elements": int(rng.integers(3, 10)), "contact_stiffness": float(rng.uniform(5, 20)),
+                   "exponent": float(rng.choice([1.5, 10 / 9])), "radial_clearance": float(rng.uniform(0, 0.02)),
+                   "damping": 0.05, "cage": {"rate": float(rng.uniform(0, 1))}}
+            if "x" in b["dofs"] and rng.random() < 0.7:
+                brg["x"] = f"{b['name']}.x"
+                brg["contact_angle_deg"] = float(rng.uniform(5, 30))
+            if thetas and rng.random() < 0.8:
+                brg["cage"] = {"dof": str(rng.choice(thetas)), "ratio": 0.4, "rate": 0.1}
+            bearings.append(brg)
+    data["bearings"] = bearings
+    loads = []
+    for i in range(int(rng.integers(1, 5))):
+        kind = rng.integers(0, 4)
+        d = str(rng.choice(dofs))
+        if kind == 0:
+            loads.append({"name": f"f{i}", "dof": d, "type": "constant", "value": float(rng.uniform(-0.2, 0.2))})
+        elif kind == 1:
+            loads.append({"name": f"f{i}", "dof": d, "type": "harmonic",
+                          "mesh": str(rng.choice([m["name"] for m in meshes])),
+                          "order": int(rng.integers(1, 6)), "amplitude": float(rng.uniform(0.01, 0.2)),
+                          "phase_rad": float(rng.choice([0.0, rng.uniform(-3, 3)]))})
+        elif kind == 2:
+            loads.append({"name": f"f{i}", "dof": d, "type": "harmonic", "frequency": float(rng.uniform(0.3, 2)),
+                          "amplitude": float(rng.uniform(0.01, 0.2)), "phase_rad": float(rng.uniform(-3, 3))})
+        else:
+            loads.append({"name": f"f{i}", "dof": d, "type": "road_load", "C0": float(rng.uniform(0, 0.1)),
+                          "C1": float(rng.uniform(0, 0.1)), "speed_regularization": float(rng.choice([1e-3, 0.5]))})
+    data["loads"] = loads
+    drives = []
+    if thetas and rng.random() < 0.7:
+        drives.append({"name": "motor", "dof": thetas[0], "mode": str(rng.choice(["torque", "speed"])),
+                       "value": float(rng.uniform(0.1, 1.0))})
+    data["drives"] = drives
+    fbs = []
+    if rng.random() < 0.6:
+        fb = {"name": "fb", "displacement_gain": float(rng.uniform(-0.5, 0.5)),
+              "velocity_gain": float(rng.uniform(-0.5, 0.5)), "displacement_delay": 0.05, "velocity_delay": 0.03}
+        if rng.random() < 0.5:
+            fb["mesh"] = meshes[0]["name"]
+        else:
+            fb["dof"] = str(rng.choice(dofs))
+        if rng.random() < 0.5:
+            fb["limit"] = 0.01   # small: the clamp acts, both signs
+        fbs.append(fb)
+    data["feedback"] = fbs
+    data["initial_conditions"] = {d: {"position": float(rng.uniform(-0.1, 0.1)),
+                                      "velocity": float(rng.uniform(-0.2, 0.2))} for d in dofs}
+    actuators = []
+    if rng.random() < 0.5:
+        actuators.append(Actuator("push_line", mesh=meshes[-1]["name"], line=0))
+    if rng.random() < 0.5:
+        actuators.append(Actuator("push_dof", dof=str(rng.choice(dofs))))
+    model = compile_model(parse_model(data, f"<random model {seed}>"), actuators=actuators)
+    return model, rng
+
+
+SEEDS = range(8)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", SEEDS)
+def test_random_models_both_solvers(seed):
+    model, rng = random_model(seed)
+    dt, sample = 0.01, 0.04
+    n_samples = 25
+    actuation = {a.name: rng.uniform(-0.2, 0.2, n_samples) for a in model.actuators}
+    out = run_both(model, RK4(dt), n_samples * sample, sample, actuation=actuation)
+    compare(out, f"random model {seed} rk4")
+    out = run_both(model, DormandPrince(rtol=1e-9, atol=1e-12, max_step=sample), n_samples * sample, sample,
+                   actuation=actuation)
+    compare(out, f"random model {seed} dopri5")
+
+
+def test_random_models_cover_every_kind():
+    """The random set really exercises what the docstring claims (else the equivalence proves little)."""
+    seen = set()
+    for seed in SEEDS:
+        model, _ = random_model(seed)
+        a, spec = model.arrays, model.spec
+        seen |= {f"load{t}" for t in a.load_type.tolist()}
+        seen |= {"bearing"} if len(spec.bearings) else set()
+        seen |= {"bearing_axial"} if (a.brg_dof[:, BD_X] >= 0).any() else set()
+        seen |= {"cage_dof"} if (a.brg_cage_dof >= 0).any() else set()
+        seen |= {"integral"} if (a.line_int >= 0).any() else set()
+        seen |= {"phase_dof"} if (a.mesh_phase_dof >= 0).any() else set()
+        seen |= {"phase_time"} if (a.mesh_phase_dof < 0).any() else set()
+        seen |= {"varying_term"} if a.term_varies.any() else set()
+        seen |= {f"drive{m}" for m in a.drive_mode.tolist()}
+        seen |= {"fb_line"} if (a.fb_line >= 0).any() else set()
+        seen |= {"fb_dof"} if (a.fb_dof >= 0).any() else set()
+        seen |= {"fb_limit"} if (a.fb_par[:, FB_LIMIT] < 1e300).any() else set()
+        seen |= {"act_line"} if (a.act_line >= 0).any() else set()
+        seen |= {"act_dof"} if (a.act_dof >= 0).any() else set()
+        seen |= {"order2"} if a.dims[DIM_H] >= 2 else set()
+    expected = {"load0", "load1", "load2", "load3", "bearing", "bearing_axial", "cage_dof", "integral",
+                "phase_dof", "phase_time", "varying_term", "drive0", "drive1", "fb_line", "fb_dof", "fb_limit",
+                "act_line", "act_dof", "order2"}
+    assert expected <= seen, f"not covered: {sorted(expected - seen)}"
+
+
+# -- the kernel cache and the source -------------------------------------------------------------------------
+def test_values_share_a_kernel_structure_does_not():
+    base = load_model("gear_pair")
+    stiffer = compile_model(parse_model(_with_mean_stiffness(base.spec.source, 1.7), "<stiffer>"))
+    assert structure_key(stiffer) == structure_key(base)
+    assert kernel_module(stiffer) is kernel_module(base)
+    # same kernel, other values: the generated kernel still agrees with the generic one
+    dt = 2 * math.pi / 128
+    compare(run_both(stiffer, RK4(dt), 64 * dt, 4 * dt), "gear_pair, mean stiffness 1.7")
+    other = random_model(0)[0]
+    assert structure_key(other) != structure_key(base)
+
+
+def _with_mean_stiffness(path, k):
+    import yaml
+    with open(path) as f:
+        data = yaml.safe_load(f)
+    data["meshes"][0]["stiffness"]["mean"] = k
+    return data
+
+
+def test_generated_source_is_readable_python():
+    src = generate_source(load_model("amt_two_speed"))
+    compile(src, "<generated>", "exec")
+    # one statement per physical term, each part named
+    assert "# -- line first.transverse: DTE, backlash, mesh force" in src
+    assert "# -- mesh second: phase" in src
+    assert "road_load: road load" in src and "idler_drag: road load" in src
+    assert "# on gear4.theta" in src
+    assert "for " not in src.split("def rhs", 1)[1].split("def state_ok", 1)[0]   # no loops left (no bearings)
+    ev = generate_source(load_model("ev_two_stage"))
+    assert "# -- bearing rotor_bearing: 9 elements" in ev
+
+
+def test_cached_kernel_starts_without_compiling(tmp_path):
+    """A second process finds the generated module and numba's machine code in the cache directory."""
+    env = dict(os.environ, GEAR_DYNAMICS_KERNEL_CACHE=str(tmp_path), PYTHONPATH=REPO)
+    code = ("import time, math\n"
+            "from gear_dynamics.io.models import load_model\n"
+            "from gear_dynamics.model import RK4, Simulator\n"
+            "m = load_model('gear_pair')\n"
+            "t = time.perf_counter()\n"
+            "sim = Simulator(m, RK4(2 * math.pi / 128))\n"
+            "sim.advance(sim.initial_state(), 2 * math.pi / 128 * 16)\n"
+            "st = sim._loops.rk4_run.stats\n"
+            "print(len(st.cache_hits), len(st.cache_misses), time.perf_counter() - t)\n")
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    hits, misses, _ = first.stdout.split()
+    assert int(misses) == 1 and int(hits) == 0
+    assert any(p.name.startswith("gd_kernel_") for p in tmp_path.iterdir())
+    second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr
+    hits, misses, seconds = second.stdout.split()
+    assert int(hits) == 1 and int(misses) == 0
+    assert float(seconds) < 10.0   # a load, not a compile (compiling takes several seconds on this machine)
+
+
+def test_sincos_is_the_same_bits_as_sin_and_cos():
+    from numba import njit
+
+    @njit
+    def both(x):
+        out = np.empty((x.size, 4))
+        for i in range(x.size):
+            s, c = sincos(x[i])
+            out[i, 0] = s
+            out[i, 1] = c
+            out[i, 2] = math.sin(x[i])
+            out[i, 3] = math.cos(x[i])
+        return out
+    rng = np.random.default_rng(1)
+    x = np.concatenate([rng.uniform(-10, 10, 2000), rng.uniform(-1e5, 1e5, 2000), [0.0, -0.0, 1e300, 1e-300]])
+    r = both(x)
+    assert np.array_equal(r[:, 0], r[:, 2]) and np.array_equal(r[:, 1], r[:, 3])
+
+
+def test_tanh_fast_path():
+    from numba import njit
+
+    @njit
+    def both(x):
+        out = np.empty((x.size, 2))
+        for i in range(x.size):
+            out[i, 0] = tanh_(x[i])
+            out[i, 1] = math.tanh(x[i])
+        return out
+    x = np.concatenate([np.linspace(-30, 30, 60001), [1e300, -1e300]])
+    r = both(x)
+    assert np.array_equal(r[:, 0], r[:, 1])
