@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ import yaml
 
 REPO = Path(__file__).resolve().parent.parent
 MODELS = REPO / "config" / "models"
-REFUSE_WITHIN_S = 20.0     # generous on a loaded 2-core machine; a refusal itself takes well under 1 s
+REFUSE_WITHIN_S = 30.0     # generous on a loaded 2-core machine (a refusal takes ~1 s idle); a run refused late takes minutes
 
 
 def cli(*args, timeout=120):
@@ -29,6 +30,14 @@ def cli(*args, timeout=120):
                           text=True, timeout=timeout, cwd=REPO, env=env)
     proc.elapsed = time.perf_counter() - start
     return proc
+
+
+_POOL = ThreadPoolExecutor(max_workers=3)    # CLI processes of the parametrised cases, overlapped
+
+
+def started(*args):
+    """``cli(*args)`` started in the background; ``.result()`` is the finished process."""
+    return _POOL.submit(cli, *args)
 
 
 def refused(proc, *fragments):
@@ -94,7 +103,7 @@ def _with(data, edit):
     return data
 
 
-@pytest.mark.parametrize("edit, fragments", [
+CONTENT_CASES = [
     (lambda d: d.setdefault("loads", []).extend([{"name": "drag", "dof": "gear.theta", "value": -1.0}] * 2),
      ["loads = 'drag'", "unique names"]),
     (lambda d: d.setdefault("couplings", []).extend(
@@ -127,9 +136,20 @@ def _with(data, edit):
     (lambda d: d.update(feedback=[{"name": "fb", "mesh": "mesh", "displacement_gain": 1.0,
                                    "displacement_delay": 1e9}]),
      ["feedback[0].displacement_delay = 1000000000.0", "GiB"]),
-])
-def test_validate_refuses_bad_model_contents(tmp_path, edit, fragments):
-    refused(cli("validate", model_file(tmp_path, _with(SPUR, edit))), "model.yaml: ", *fragments)
+]
+
+
+@pytest.fixture(scope="module")
+def content_runs(tmp_path_factory):
+    """Every CONTENT_CASES model validated concurrently (each its own CLI process)."""
+    root = tmp_path_factory.mktemp("contents")
+    return [started("validate", model_file(root, _with(SPUR, edit), f"model{i}.yaml"))
+            for i, (edit, _) in enumerate(CONTENT_CASES)]
+
+
+@pytest.mark.parametrize("case", range(len(CONTENT_CASES)))
+def test_validate_refuses_bad_model_contents(content_runs, case):
+    refused(content_runs[case].result(), f"model{case}.yaml: ", *CONTENT_CASES[case][1])
 
 
 def test_duplicate_line_names_in_a_generic_mesh(tmp_path):
@@ -162,7 +182,7 @@ def test_a_reference_model_typo_lists_the_reference_names():
 
 # ----------------------------------------------------------------------------- flags
 
-@pytest.mark.parametrize("flags, fragment", [
+FLAG_CASES = [
     (["--duration", "0"], "--duration = 0.0: expected a finite time > 0"),
     (["--duration", "-1"], "--duration = -1.0"),
     (["--duration", "nan"], "--duration = nan"),
@@ -179,9 +199,18 @@ def test_a_reference_model_typo_lists_the_reference_names():
     (["--duration", "1", "--solver", "dopri5", "--rtol", "1e-20"], "--rtol = 1e-20: expected a tolerance >= 1e-14"),
     (["--duration", "1", "--drive", "motor"], "--drive = 'motor': expected NAME=VALUE"),
     (["--duration", "1", "--max-steps", "0"], "--max-steps = 0"),
-])
-def test_simulate_refuses_bad_flags_naming_the_flag(flags, fragment):
-    refused(cli("simulate", "gear_pair", *flags), "command line: ", fragment)
+]
+
+
+@pytest.fixture(scope="module")
+def flag_runs():
+    """Every FLAG_CASES command line run concurrently (each its own CLI process)."""
+    return [started("simulate", "gear_pair", *flags) for flags, _ in FLAG_CASES]
+
+
+@pytest.mark.parametrize("case", range(len(FLAG_CASES)))
+def test_simulate_refuses_bad_flags_naming_the_flag(flag_runs, case):
+    refused(flag_runs[case].result(), "command line: ", FLAG_CASES[case][1])
 
 
 def test_a_very_long_discard_is_refused_before_integrating():
