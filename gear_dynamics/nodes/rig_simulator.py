@@ -47,6 +47,7 @@ from gear_dynamics.nodes.diagnostics import OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
 
 NODE_NAME = "rig_simulator"
+MAX_LATE_SLOTS = 3          # a status frame later than this many cycles is dropped, not sent in a burst
 
 
 # ----------------------------------------------------------------------------- plain rig models
@@ -221,6 +222,30 @@ class MeasuredStream:
         return k, ta, out
 
 
+def _measured_worker(conn, stream_args) -> None:
+    """Worker process of the measured stream: receives a block index, returns that block."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the node stops it (its pipe closes, or None)
+    try:
+        stream = MeasuredStream(*stream_args[0], **stream_args[1])
+    except Exception as err:
+        conn.send(("error", f"{type(err).__name__}: {err}"))
+        return
+    while True:
+        try:
+            k = conn.recv()
+        except (EOFError, OSError):
+            return
+        if k is None:
+            return
+        stream.skip_to(k)
+        try:
+            conn.send(("block", stream.next_block()))
+        except Exception as err:
+            conn.send(("error", f"{type(err).__name__}: {err}"))
+            return
+
+
 # ----------------------------------------------------------------------------- parameters
 
 PARAMS = [
@@ -310,10 +335,13 @@ class RigSimulator(Node):
                                f"{self.profile.duration:g} s, top {top:g} rpm)")
         periods = {n: self.db.cycle_time(n) for n in ("DriveMotorStatus", "BrakeStatus", "DriveHeartbeat",
                                                       "BrakeHeartbeat")}
-        self.tick = min(periods.values())
-        self._every = {n: max(1, int(round(T / self.tick))) for n, T in periods.items()}
-        self._n_tick = 0
-        self.create_timer(self.tick, self.on_tick)
+        # each message on its own schedule of slots (profile time k * cycle); a 2.5 ms timer sends
+        # whatever is due, a slot the scheduler made late still goes out (the average rate stays the
+        # DBC's), and beyond MAX_LATE_SLOTS late the schedule restarts from now (counted)
+        self.periods = periods
+        self._next_due = {n: 0.0 for n in periods}
+        self.late_slots_skipped = 0
+        self.create_timer(min(periods.values()) / 4, self.on_tick)
         self.create_timer(1.0, self.on_health)
 
         if p["publish_measured"]:
@@ -383,20 +411,28 @@ class RigSimulator(Node):
 
     # -- status frames -------------------------------------------------------------------------------
     def on_tick(self) -> None:
-        now = time.time()
         tp = time.monotonic() - self.m0
+        due = []
+        for name, T in self.periods.items():
+            if tp >= self._next_due[name]:
+                due.append(name)
+                self._next_due[name] += T
+                if tp - self._next_due[name] > MAX_LATE_SLOTS * T:
+                    self.late_slots_skipped += int((tp - self._next_due[name]) / T)
+                    self._next_due[name] = tp + T
+        if not due:
+            return
+        now = time.time()
         w = self.motor.speed(tp)
         sp = self.profile.at(tp)
         p = self.p
-        n = self._n_tick
-        self._n_tick += 1
-        if n % self._every["DriveMotorStatus"] == 0:
+        if "DriveMotorStatus" in due:
             lo, hi = self.db.signal_range("DriveMotorStatus", "MotorTorque")
             mt = min(max(sp.motor_torque + p["rig_inertia"] * self.motor.acceleration(), lo), hi)
             slo, shi = self.db.signal_range("DriveMotorStatus", "MotorSpeed")
             rpm = min(max(w / RPM, slo), shi)    # 15000 rpm / RPM * RPM may round a hair beyond the DBC range
             self._send(self.encoder.encode("DriveMotorStatus", {"MotorSpeed": rpm, "MotorTorque": mt}, now))
-        if n % self._every["BrakeStatus"] == 0:
+        if "BrakeStatus" in due:
             bt = brake_torque(sp.brake_torque, w, p["brake_c0"], p["brake_c1"])
             cmd = self.latest_command
             if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == 2:
@@ -405,22 +441,24 @@ class RigSimulator(Node):
             self._send(self.encoder.encode("BrakeStatus", {"BrakeTorque": min(max(bt, lo), hi),
                                                            "BrakeMode": p["brake_mode"]}, now))
         stop = p["drive_heartbeat_stop_s"]
-        if n % self._every["DriveHeartbeat"] == 0 and (stop < 0 or tp < stop):
+        if "DriveHeartbeat" in due and (stop < 0 or tp < stop):
             self._send(self.encoder.heartbeat("DriveMotor", NMT_OPERATIONAL, now))
-        if n % self._every["BrakeHeartbeat"] == 0:
+        if "BrakeHeartbeat" in due:
             self._send(self.encoder.heartbeat("Brake", NMT_OPERATIONAL, now))
 
     # -- measured DTE --------------------------------------------------------------------------------
     def _measured_stream(self) -> MeasuredStream:
         """The measured-DTE stream the parameters describe; a bad model is a ConfigError at start."""
         p = self.p
-        try:
-            return MeasuredStream(p["measured_model"], self.profile, p["motor_time_constant"],
-                                  drive=p["measured_drive"], stiffness_error=p["stiffness_error"],
+        self._stream_args = ((p["measured_model"], self.profile, p["motor_time_constant"]),
+                             dict(drive=p["measured_drive"], stiffness_error=p["stiffness_error"],
                                   damping_error=p["damping_error"], noise_dte=p["noise_dte"],
                                   seed=p["noise_seed"], block_s=p["measured_block_s"],
                                   steps_per_mesh_period=p["steps_per_mesh_period"],
-                                  decimation=p["measured_decimation"])
+                                  decimation=p["measured_decimation"]))
+        try:
+            # built here too (the worker builds its own): a bad model is refused before anything starts
+            return MeasuredStream(*self._stream_args[0], **self._stream_args[1])
         except ConfigError:
             raise
         except (ValueError, KeyError) as err:      # e.g. a perturbation the model's validation refuses
@@ -428,45 +466,82 @@ class RigSimulator(Node):
                               f"a model the perturbed kinematic run accepts ({err})") from None
 
     def _measured_loop(self) -> None:
+        """Paces the measured stream on the profile's clock; the engine runs in a worker process.
+
+        numba's kernels hold the GIL while they integrate a block, so in this process they would
+        delay the 10 ms status frames by up to a block's compute time; in their own process they
+        cannot. This thread asks the worker for block k once its end has passed on the wall clock
+        and publishes what comes back.
+        """
+        import multiprocessing as mp
         p = self.p
         stream = self.stream
         self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
-                               f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block")
+                               f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block (worker process)")
+        ctx = mp.get_context("spawn")
+        conn, child = ctx.Pipe()
+        self._worker = ctx.Process(target=_measured_worker, args=(child, self._stream_args), daemon=True,
+                                   name="rig-measured")
+        self._worker.start()
+        self._worker_conn = conn
+        k_next = 0
         while self._running:
             k_wall = int((time.monotonic() - self.m0) / stream.block_s)   # blocks whose end has passed
-            if stream.k >= k_wall:
-                wait = self.m0 + (stream.k + 1) * stream.block_s - time.monotonic()
+            if k_next >= k_wall:
+                wait = self.m0 + (k_next + 1) * stream.block_s - time.monotonic()
                 time.sleep(min(stream.block_s, max(0.001, wait)))
                 continue
-            lag = (k_wall - stream.k) * stream.block_s
+            lag = (k_wall - k_next) * stream.block_s
             if lag > p["measured_max_lag_s"]:
-                self.measured_skipped += k_wall - 1 - stream.k
-                stream.skip_to(k_wall - 1)       # first_sample_index jumps too: the gap shows it
+                self.measured_skipped += k_wall - 1 - k_next
+                k_next = k_wall - 1              # first_sample_index jumps too: the gap shows it
             self.measured_lag = lag
             try:
-                k, ta, out = stream.next_block()
-            except Exception as err:      # a diverging model must not take the CAN side down
-                self.get_logger().error(f"measured DTE stopped: {type(err).__name__}: {err}")
-                self.diag.set(WARN, f"measured DTE stopped: {err}")
+                conn.send(k_next)
+                while not conn.poll(0.1):
+                    if not self._running or not self._worker.is_alive():
+                        break
+                if not conn.poll(0):
+                    if self._running:
+                        self.get_logger().error("measured DTE stopped: the worker process ended")
+                        self.diag.set(WARN, "measured DTE stopped: the worker process ended")
+                    return
+                kind, payload = conn.recv()
+            except (EOFError, OSError, BrokenPipeError):
                 return
-            for mesh, arrays in out.items():
-                msg = self._MeshStateBlock()
-                msg.header.stamp = ros_time(self.t0 + ta)
-                msg.sample_period = stream.sample_period
-                msg.first_sample_index = k * stream.samples_per_block
-                msg.source = self._MeshStateBlock.SOURCE_SIMULATOR
-                msg.model_name, msg.mesh_name = stream.model_name, mesh
-                dte, rate, force, wp, wg, phase, contact = arrays
-                msg.dte, msg.dte_rate, msg.mesh_force = dte.tolist(), rate.tolist(), force.tolist()
-                msg.pinion_speed, msg.gear_speed, msg.mesh_phase = wp.tolist(), wg.tolist(), phase.tolist()
-                msg.contact_state = contact.astype(np.int8).tolist()
-                self.measured_pub.publish(msg)
+            if kind == "error":               # a diverging model must not take the CAN side down
+                self.get_logger().error(f"measured DTE stopped: {payload}")
+                self.diag.set(WARN, f"measured DTE stopped: {payload}")
+                return
+            k, ta, out = payload
+            k_next = k + 1
+            try:
+                self._publish_measured(stream, k, ta, out)
+            except Exception:
+                if not self._running or not self.context.ok():
+                    return                   # shutting down: the publisher is gone
+                raise
             self.measured_blocks += 1
+
+    def _publish_measured(self, stream, k, ta, out) -> None:
+        for mesh, arrays in out.items():
+            msg = self._MeshStateBlock()
+            msg.header.stamp = ros_time(self.t0 + ta)
+            msg.sample_period = stream.sample_period
+            msg.first_sample_index = k * stream.samples_per_block
+            msg.source = self._MeshStateBlock.SOURCE_SIMULATOR
+            msg.model_name, msg.mesh_name = stream.model_name, mesh
+            dte, rate, force, wp, wg, phase, contact = arrays
+            msg.dte, msg.dte_rate, msg.mesh_force = dte.tolist(), rate.tolist(), force.tolist()
+            msg.pinion_speed, msg.gear_speed, msg.mesh_phase = wp.tolist(), wg.tolist(), phase.tolist()
+            msg.contact_state = contact.astype(np.int8).tolist()
+            self.measured_pub.publish(msg)
 
     def on_health(self) -> None:
         values = dict(channel=self.channel, frames_sent=self.frames_sent,
                       commands_received=self.commands_received,
                       latest_command=(f"{self.latest_command.value:g}" if self.latest_command else ""),
+                      late_slots_skipped=self.late_slots_skipped,
                       measured_blocks=self.measured_blocks, measured_skipped=self.measured_skipped,
                       measured_lag_s=self.measured_lag)
         values.update({f"rejected_{r.value}": n for r, n in self.decoder.rejected.items()})
@@ -481,6 +556,18 @@ class RigSimulator(Node):
 
     def close(self) -> None:
         self._running = False
+        thread = getattr(self, "_measured_thread", None)
+        if thread is not None:
+            thread.join(1.0)                 # it leaves its loop within 0.1 s: the pipe is free
+        worker = getattr(self, "_worker", None)
+        if worker is not None:
+            try:
+                self._worker_conn.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+            worker.join(2.0)
+            if worker.is_alive():
+                worker.terminate()
         if self.adapter is not None:
             self.adapter.close()
         elif self.bus is not None:
