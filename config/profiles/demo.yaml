@@ -3,7 +3,7 @@
 #   mesh_analyzer (/gear/analysis) + delay_controller (/gear/damping_cmd --> gear_model and
 #   can_bridge --> command frames --> rig_simulator); the rig simulator's "measured" DTE on
 #   /rig/measured; every topic recorded to {run_dir}/bag.
-# Run-up 0 -> 4366 rpm in 8 s, then a hold (the operating point where docs/control.md measured the
+# Run-up 0 -> 4366 rpm in 8 s against a 100 N m brake, then a hold (the operating point where docs/control.md measured the
 # controller setting of config/delay_controller.yaml); the controller is enabled from 12 s to 16 s of the
 # run (times count from the moment every node is up).
 description: rig simulator -> CAN -> can_bridge -> gear_model -> mesh_analyzer + delay_controller -> CAN, recorded
@@ -24,6 +24,7 @@ nodes:
   - executable: rig_simulator
     params_file: rig_simulator.yaml
     params: {pty_link: "{run_dir}/rig.pty", profile: run_up, speed_rpm: 0.0, end_rpm: 4366.0, ramp_s: 8.0,
+             brake_torque: 100.0,
              hold_s: 600.0}
     wait: "log:pty ready"
     barrier: true               # the bridge opens the pty the simulator creates
