@@ -97,23 +97,41 @@ class Recorder(Node):
         self.received = 0
         self.diag = Diagnostics(self, "recording")
         self.get_logger().info(f"recording to {self.writer.path}")
+        self._busy = 0
+        self._stop_requested = False
         self.discover()
-        self.create_timer(self.p["discovery_period"], self.discover)
-        self.create_timer(min(0.1, self.p["flush_period"] / 2), self.writer.flush_if_due)
-        self.create_timer(1.0, self._report)
+        self.create_timer(self.p["discovery_period"], self._guard(self.discover))
+        self.create_timer(min(0.1, self.p["flush_period"] / 2), self._guard(self.writer.flush_if_due))
+        self.create_timer(1.0, self._guard(self._report))
         self._own_signals()
+
+    def _guard(self, fn):
+        """fn, during which a stop signal is deferred to its end (never inside a write)."""
+        def run(*args):
+            self._busy += 1
+            try:
+                return fn(*args)
+            finally:
+                self._busy -= 1
+                if self._busy == 0 and self._stop_requested:
+                    raise KeyboardInterrupt
+        return run
 
     def _own_signals(self) -> None:
         """SIGINT/SIGTERM end the spin with the context still valid, so close() can take what DDS
         already delivered (rclpy's own handler shuts the context down first: that backlog would be
-        lost). The executor wakes at least every 0.1 s (flush timer), so the handler runs promptly."""
+        lost). The stop is raised between callbacks, never inside one: an exception in the middle
+        of the MCAP writer would drop the chunk it was building. The executor wakes at least every
+        0.1 s (flush timer), so the handler runs promptly."""
         import signal
         import threading
         if threading.current_thread() is not threading.main_thread():
             return
 
         def stop(signum, frame):
-            raise KeyboardInterrupt
+            self._stop_requested = True
+            if self._busy == 0:
+                raise KeyboardInterrupt
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, stop)
 
@@ -150,7 +168,7 @@ class Recorder(Node):
                 self._skip(name, str(err))
                 continue
             qos = subscription_qos(profiles, self.p["queue_depth"])
-            self.callbacks[name] = self._callback(name)
+            self.callbacks[name] = self._guard(self._callback(name))
             self.subs[name] = self.create_subscription(cls, name, self.callbacks[name], qos, raw=True)
             self.get_logger().info(f"recording {name} ({type_name}, {qos.reliability.name.lower()})")
 
@@ -202,6 +220,8 @@ class Recorder(Node):
         return drained
 
     def close(self) -> None:
+        self._busy += 1          # no KeyboardInterrupt from a second signal while closing
+        self._stop_requested = False
         drained = self.drain()
         self.writer.close()
         # after SIGINT the context is shut down: rosout is gone, stderr is not
