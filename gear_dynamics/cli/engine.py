@@ -21,7 +21,7 @@ from gear_dynamics.errors import ConfigError, ModelAtRestError, ModelError, Outp
 SOURCE = "command line"
 DEFAULT_MAX_STEPS = 100_000_000          # a run needing more integration steps is refused up front
 MAX_RECORD_BYTES = 2**30                 # samples of the recorded part (kept whole for statistics and output)
-CHUNK_BYTES = 32 * 2**20                 # samples of one chunk of the transient (dropped as they come)
+CHUNK_BYTES = 32 * 2**20                 # samples of one recorded chunk (progress is reported per chunk)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 _EXIT_CODES = "exit codes: 0 ok, 2 bad input (one line: file or flag, key, value, expected), 3 integration diverged"
@@ -287,8 +287,8 @@ def _advance_with_progress(sim, state, duration, drive, label, quiet, keep=True)
     """Advance in chunks so long runs report progress; returns one concatenated block
     (``keep=False``: a transient, its chunks are dropped as they come and None is returned).
 
-    A chunk holds at most CHUNK_BYTES of samples (a transient of any length runs in bounded
-    memory) and at most 1/20 of the run (progress every 5 %).
+    A recorded chunk holds at most CHUNK_BYTES of samples and at most 1/20 of the run (progress
+    every 5 %); a transient allocates no samples at all (``advance(record=False)``).
     """
     per_sample = max(1, sim.sample_bytes(sim.sample_period))
     n_total = max(1, round(duration / sim.sample_period))
@@ -301,10 +301,10 @@ def _advance_with_progress(sim, state, duration, drive, label, quiet, keep=True)
     last_shown = -1
     for _ in range(chunks):
         n = min(n_chunk, n_total - done)
-        block = sim.advance(state, n * sim.sample_period, drive)
         if keep:
-            blocks.append(block)
-        del block
+            blocks.append(sim.advance(state, n * sim.sample_period, drive))
+        else:
+            sim.advance(state, n * sim.sample_period, drive, record=False)   # no samples allocated
         done += n
         percent = 100 * done / n_total
         if not quiet and chunks > 1:
