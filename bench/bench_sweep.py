@@ -29,6 +29,18 @@ from gear_dynamics.analysis.sweep import SweepSettings, local_cluster, run_sweep
 RPM = 2 * np.pi / 60
 
 
+def _cpu():
+    """CPU seconds this process has used (user + system)."""
+    return time.process_time()
+
+
+def _autogroup() -> str:
+    try:
+        return open("/proc/self/autogroup").read().split()[0]
+    except OSError:
+        return "n/a"
+
+
 def _warm(data, source, settings):
     run_sweep(data, source, SweepSettings(settings.parameter, settings.values[:1], "forward", False, 2, 2,
                                           settings.steps_per_period, overrides=settings.overrides))
@@ -50,23 +62,38 @@ def main() -> int:
           f"periods at 64 RK4 steps ({steps / 1e6:.2f} M steps); cpus on this machine: {os.cpu_count()}, "
           f"load average {os.getloadavg()[0]:.2f}")
     _warm(data, source, settings)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     serial = run_sweep(data, source, settings)
-    t_serial = time.perf_counter() - t0
+    t_serial, cpu_serial = time.perf_counter() - t0, _cpu() - c0
     print(f"  serial:            {t_serial:7.2f} s  ({steps / t_serial / 1e6:.2f} M steps/s)")
     t0 = time.perf_counter()
     with local_cluster(args.workers) as cluster, Client(cluster) as client:
         t_up = time.perf_counter() - t0
         client.run(_warm, data, source, settings)
+        before = client.run(_cpu)
+        groups = set(client.run(_autogroup).values())
         t1 = time.perf_counter()
         dask = run_sweep(data, source, settings, client=client)
         t_dask = time.perf_counter() - t1
+        after = client.run(_cpu)
+    worker_cpu = sorted(after[w] - before[w] for w in after)
     total = t_up + t_dask
     a, b = serial.arrays(), dask.arrays()
     same = all(np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind in "fc") for k in a)
     print(f"  dask, {args.workers} workers:   {t_dask:7.2f} s  (+ {t_up:.2f} s cluster start-up = {total:.2f} s)")
     print(f"  speed-up:          {t_serial / t_dask:7.2f} x  ({t_serial / total:.2f} x with the start-up)")
     print(f"  serial == dask bit for bit: {same}")
+    print(f"  CPU seconds: serial {cpu_serial:.2f}; per worker {', '.join(f'{c:.2f}' for c in worker_cpu)} "
+          f"-> on {args.workers} free cores the Dask run would take max(worker CPU) = {max(worker_cpu):.2f} s, "
+          f"a speed-up of {cpu_serial / max(worker_cpu):.2f} x (CPU-time ratio, not a wall-clock measurement)")
+    try:
+        autogroups = open("/proc/sys/kernel/sched_autogroup_enabled").read().strip()
+    except OSError:
+        autogroups = "n/a"
+    print(f"  scheduling: this process in {_autogroup()}, workers in {sorted(groups)} "
+          f"(/proc/sys/kernel/sched_autogroup_enabled = {autogroups}"
+          "; with autogroups on, one session's processes share one group's CPU share, so on a busy machine "
+          "extra worker processes of the same session add no CPU)")
     verdicts = {}
     for p in serial.points:
         verdicts[p.reason.split(":")[0].split(",")[0]] = verdicts.get(p.reason.split(":")[0].split(",")[0], 0) + 1
