@@ -227,6 +227,10 @@ class LiveModel:
         self._last_speed = initial_speed
         self._sim = sim
 
+    def warmup(self) -> None:
+        """Load (or compile) the kernels: one sample integrated on a copy of the state."""
+        self._sim.advance(self.state.copy(), self._sim.sample_period)
+
     # -- one block --------------------------------------------------------------------------------
     def step(self) -> BlockResult:
         """Integrate the next block with the inputs known now; returns its samples."""

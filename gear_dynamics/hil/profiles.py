@@ -131,7 +131,8 @@ def from_csv(path: str | Path) -> DriveProfile:
         raise ConfigError(str(path), "rows", 0, "a header line and at least one data row")
     missing = {"time_s", "speed_rpm"} - set(rows[0])
     if missing:
-        raise ConfigError(str(path), "header", sorted(rows[0]), f"columns time_s, speed_rpm (missing {sorted(missing)})")
+        raise ConfigError(str(path), "header", sorted(rows[0]),
+                          f"columns time_s, speed_rpm (missing {sorted(missing)})")
     cols = {k: [] for k in ("time_s", "speed_rpm", "motor_torque_Nm", "brake_torque_Nm")}
     for i, row in enumerate(rows, start=2):
         for k in cols:

@@ -19,6 +19,7 @@ from collections import deque
 
 from rclpy.node import Node
 
+from gear_dynamics.errors import ConfigError
 from gear_dynamics.hil.drive_input import INPUT_OK, REJECT_CAUSES, DriveInput, DriveSample
 from gear_dynamics.hil.live_model import MODES, LiveModel, LiveModelConfig
 from gear_dynamics.nodes import topics
@@ -101,8 +102,8 @@ class GearModel(Node):
         self.meshes = wanted or meshes
         for m in self.meshes:
             if m not in meshes:
-                from gear_dynamics.errors import ConfigError
-                raise ConfigError("node gear_model", "parameter publish_meshes", m, "meshes of the model: " + ", ".join(meshes))
+                raise ConfigError("node gear_model", "parameter publish_meshes", m,
+                                  "meshes of the model: " + ", ".join(meshes))
         self.model_name = self.live.spec.name
 
         from gear_dynamics_msgs.msg import DampingCommand, DriveState, MeshStateBlock
@@ -126,9 +127,8 @@ class GearModel(Node):
         self.timer = self.create_timer(min(0.005, p["block_duration"] / 4), self.on_tick)
 
     def warmup(self):
-        """Load the compiled kernels before the clock starts (a first block on a copy of the state)."""
-        sim = self.live._sim
-        sim.advance(self.live.state.copy(), sim.sample_period)
+        """Load the compiled kernels, then start the clock."""
+        self.live.warmup()
         self.wall0 = time.monotonic()
         self.t0_ns = self.get_clock().now().nanoseconds
 

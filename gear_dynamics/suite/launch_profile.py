@@ -107,7 +107,8 @@ def load_profile(name_or_path: str) -> LaunchProfile:
                               "one of executable, name, params_file, params, wait, enabled, barrier")
         entry = NodeEntry(str(raw["executable"]), str(raw.get("name", raw["executable"])),
                           str(raw.get("params_file", "")), dict(raw.get("params") or {}),
-                          str(raw.get("wait", "graph")), bool(raw.get("enabled", True)), bool(raw.get("barrier", False)))
+                          str(raw.get("wait", "graph")), bool(raw.get("enabled", True)),
+                          bool(raw.get("barrier", False)))
         if not (entry.wait in ("graph", "none") or entry.wait.startswith("log:")):
             raise ConfigError(src, f"{key}.wait", entry.wait, "graph, none or log:TEXT")
         if entry.name in names:

@@ -57,7 +57,7 @@ class RunSummary:
 def _controller_intervals(reader, t0):
     """[(t_start, t_end, enabled)] of the damping command stream, s since the bag start."""
     out = []
-    for m, cmd in reader.decoded([ "/gear/damping_cmd"]):
+    for _, cmd in reader.decoded(["/gear/damping_cmd"]):
         t = (cmd.header.stamp.sec * 10**9 + cmd.header.stamp.nanosec - t0) * 1e-9
         dur = len(cmd.command) * cmd.sample_period
         out.append((t, t + dur, bool(cmd.enabled)))
@@ -88,13 +88,13 @@ def collect(bag: str | Path) -> tuple[RunSummary, list[Window]]:
         last = max(last, m.log_time)
     if t0 is None:
         raise ValueError(f"{bag}: no suite topics (/gear/state, /gear/analysis, /diagnostics) in the bag")
-    for m, st in reader.decoded(["/gear/state"]):
+    for _, st in reader.decoded(["/gear/state"]):
         n_samples += len(st.dte)
         key = st.mesh_name
         if key in next_index and st.first_sample_index != next_index[key]:
             gaps += 1
         next_index[key] = st.first_sample_index + len(st.dte)
-    for m, arr in reader.decoded(["/diagnostics"]):
+    for _, arr in reader.decoded(["/diagnostics"]):
         for s in arr.status:
             if s.name.startswith("gear_model"):
                 kv = {v.key: v.value for v in s.values}
@@ -103,7 +103,7 @@ def collect(bag: str | Path) -> tuple[RunSummary, list[Window]]:
                 diag_last = kv
     intervals = _controller_intervals(reader, t0)
     windows = []
-    for m, a in reader.decoded(["/gear/analysis"]):
+    for _, a in reader.decoded(["/gear/analysis"]):
         t = (a.header.stamp.sec * 10**9 + a.header.stamp.nanosec - t0) * 1e-9
         ctl = _enabled_over(intervals, t, t + a.window_duration)
         windows.append(Window(t, a.mesh_name, a.pinion_speed_mean * RPM_PER_RAD_S, a.dte_rms, int(a.contact_regime),
@@ -212,8 +212,9 @@ def render(s: RunSummary) -> str:
     if not s.control_effect:
         lines.append("  controller: never enabled during an analysis window")
     for c in s.control_effect:
-        lines.append(f"  controller on {c['mesh']} at {c['speed_rpm']:.0f} rpm: DTE RMS {_fmt(c['dte_rms_off_m'], ' um', 1e6)}"
-                     f" off ({c['windows_off']} windows) -> {_fmt(c['dte_rms_on_m'], ' um', 1e6)} on "
+        lines.append(f"  controller on {c['mesh']} at {c['speed_rpm']:.0f} rpm: "
+                     f"DTE RMS {_fmt(c['dte_rms_off_m'], ' um', 1e6)} off ({c['windows_off']} windows) -> "
+                     f"{_fmt(c['dte_rms_on_m'], ' um', 1e6)} on "
                      f"({c['windows_on']} windows): ratio {_fmt(c['ratio'])}")
     if s.figure:
         lines.append(f"  figure: {s.figure}")
