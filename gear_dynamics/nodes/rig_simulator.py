@@ -5,7 +5,8 @@
 
 - creates a pseudo-terminal pair and plays a slcan USB-CAN adapter on it (``pty_link`` names
   the slave: the ``channel`` can_bridge opens); logs ``pty ready: <path>`` once it exists;
-- sends the drive-motor and brake status frames and both heartbeats at the DBC's cycle times:
+- sends the drive-motor and brake status frames and both heartbeats at the DBC's cycle times
+  (per-message slots, a late slot still sent, so the average rate holds on a loaded machine):
   motor speed = a first-order response (``motor_time_constant``) to the drive profile
   (``gear_dynamics.hil.profiles``), motor torque = profile torque + ``rig_inertia`` x dw/dt,
   brake torque = profile brake torque + ``brake_c0`` + ``brake_c1`` w^2;
@@ -13,7 +14,8 @@
   and adds a torque command to the reported brake torque only if ``apply_command_torque``;
 - optionally (``publish_measured``) publishes a "measured" DTE on ``/rig/measured``: the engine
   run kinematically on the simulator's own motor speed with a perturbed copy of the model and
-  Gaussian sensor noise, as MeshStateBlock blocks (SOURCE_SIMULATOR, model "<model>+perturbed").
+  Gaussian sensor noise, as MeshStateBlock blocks (SOURCE_SIMULATOR, model "<model>+perturbed");
+  the engine runs in a worker process, so its GIL-holding kernels never delay the frames.
 
 The profile's time 0 is the node's start (logged as ``profile start: <unix time>``). The plain
 parts (the motor response, the brake law, the perturbed model, the measured stream) are the
