@@ -55,6 +55,6 @@ setup(
     maintainer_email='gear-dynamics@example.com',
     description='Nonlinear gear-transmission dynamics for test rigs (ROS 2 Jazzy)',
     license='Apache-2.0',
-    python_requires='>=3.10',
+    python_requires='>=3.11',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -4,9 +4,9 @@ A drive sample (motor speed rad/s, motor torque N m, brake torque N m, stamp s) 
 (finite, inside the configured range) and either accepted or rejected and counted by cause.
 The model reads the inputs through :meth:`DriveInput.target`: the newest accepted sample
 stamped at or before ``t - input_delay`` (a sample-and-hold, decided by stamps alone, so a
-recorded bag replayed offline gives the inputs the live node used). When no sample has
-been stamped for ``input_timeout`` s the last values are held, and from then on ramped to
-zero over ``safe_ramp`` s (speed to standstill in speed mode, torques to zero).
+recorded bag replayed offline gives the inputs the live node used). With no new sample the
+last values hold; once the newest is ``input_timeout`` s old the input is stale and the
+values ramp to zero over ``safe_ramp`` s (speed to standstill in speed mode, torques to zero).
 """
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ REJECT_TORQUE_RANGE = "torque_out_of_range"
 REJECT_OUT_OF_ORDER = "stamp_out_of_order"
 REJECT_CAUSES = (REJECT_NONFINITE, REJECT_SPEED_RANGE, REJECT_TORQUE_RANGE, REJECT_OUT_OF_ORDER)
 
-INPUT_OK, INPUT_NONE, INPUT_STALE_HOLD, INPUT_STALE_RAMP = "ok", "no input yet", "stale: holding", "stale: ramping down"
+# "ok" covers the hold: with no new sample the last one holds until input_timeout; then "stale"
+INPUT_OK, INPUT_NONE, INPUT_STALE_RAMP = "ok", "no input yet", "stale: ramping down"
 
 
 @dataclass(frozen=True)
@@ -102,8 +103,7 @@ class DriveInput:
             return DriveTarget(s.motor_speed, s.motor_torque, s.brake_torque, INPUT_OK, s.stamp)
         into_ramp = age - self.input_timeout
         w = max(0.0, 1.0 - into_ramp / self.safe_ramp) if self.safe_ramp > 0 else 0.0
-        status = INPUT_STALE_HOLD if into_ramp <= 0 else INPUT_STALE_RAMP
-        return DriveTarget(w * s.motor_speed, w * s.motor_torque, w * s.brake_torque, status, s.stamp)
+        return DriveTarget(w * s.motor_speed, w * s.motor_torque, w * s.brake_torque, INPUT_STALE_RAMP, s.stamp)
 
     def age(self, t: float) -> float:
         """Age at ``t`` of the newest sample (inf: none yet)."""
