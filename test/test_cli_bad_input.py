@@ -20,7 +20,8 @@ import yaml
 
 REPO = Path(__file__).resolve().parent.parent
 MODELS = REPO / "config" / "models"
-REFUSE_WITHIN_S = 30.0     # generous on a loaded 2-core machine (a refusal takes ~1 s idle); a run refused late takes minutes
+# generous for a loaded 2-core machine (a refusal takes ~1 s idle); a run refused late takes minutes
+REFUSE_WITHIN_S = 30.0
 
 
 def cli(*args, timeout=120):
