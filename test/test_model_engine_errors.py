@@ -172,3 +172,35 @@ def test_a_block_too_large_for_memory_is_refused_up_front():
         sim.advance(state, 1e6)          # 1e9 samples of ~12 values
     np.testing.assert_array_equal(state.y, before)   # nothing integrated, nothing lost
     assert state.t == 0.0
+
+
+def test_engine_errors_are_the_projects_own_types():
+    """The CLI turns only GearDynamicsError into exit 2; each engine refusal is one, and still the
+    builtin a caller would catch (ValueError / KeyError)."""
+    from gear_dynamics.errors import GearDynamicsError, ModelError, UnknownNameError
+    from gear_dynamics.io.models import load_model_spec
+    for make in (lambda: RK4(dt=0.0), lambda: DormandPrince(rtol=-1.0)):
+        with pytest.raises(ModelError) as info:
+            make()
+        assert isinstance(info.value, (GearDynamicsError, ValueError))
+    spec = load_model_spec("hypoid_axle")
+    with pytest.raises(ModelError, match="expected torque or speed"):
+        spec.with_drive(spec.drives[0].name, "power", 1.0)
+    with pytest.raises(UnknownNameError) as info:
+        spec.with_drive("motr", "speed", 1.0)
+    assert isinstance(info.value, KeyError) and str(info.value).startswith("no drive named 'motr'")
+    with pytest.raises(UnknownNameError, match="meshes: \\['hypoid'\\]"):
+        spec.mesh("hypo")
+
+
+def test_a_huge_value_is_rendered_in_bounded_time_and_length():
+    """repr() of a 9^12-leaf shared structure would never finish; the message shows its first items."""
+    import time
+    value = ["lol"] * 9
+    for _ in range(12):
+        value = [value] * 9
+    start = time.perf_counter()
+    err = ConfigError("f.yaml", "model", value, "a mapping")
+    assert time.perf_counter() - start < 0.5
+    shown = str(err).split(" = ", 1)[1].split(": expected")[0]
+    assert len(shown) <= 80 and shown.startswith("[[[")
