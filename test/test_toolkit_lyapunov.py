@@ -24,7 +24,7 @@ def test_damped_linear_oscillator_exponent_is_minus_zeta_omega_n(forced):
     zeta_wn = c / 2.0                       # zeta w_n = c / (2 m), m = 1
     loads = [{"name": "f", "dof": "b.x", "type": "harmonic", "frequency": 0.7, "amplitude": 0.3}] if forced else []
     model = oscillator(k=k, c=c, loads=loads, initial={"position": 1.0, "velocity": 0.0})
-    res = lyapunov_exponents(model, 0.01, n_exponents=2, interval=1.0, n_intervals=3000, align_intervals=20)
+    res = lyapunov_exponents(model, 0.01, n_exponents=2, interval=2.0, n_intervals=1500, align_intervals=10)
     assert res.largest == pytest.approx(-zeta_wn, rel=0.01)
     assert res.exponents.sum() == pytest.approx(-c, rel=1e-3)
     assert res.coordinates == ("b.x", "b.x_dot")
