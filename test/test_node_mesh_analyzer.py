@@ -65,17 +65,17 @@ def amt_run_up(rpm0=6000.0, rpm1=6300.0, seconds=1.0, sample_period=2e-5):
 class Rig:
     """This process's side: a MeshStateBlock publisher, MeshAnalysis and /diagnostics subscribers."""
 
-    def __init__(self, node, executor):
+    def __init__(self, ros_node, executor):
         from diagnostic_msgs.msg import DiagnosticArray
 
         from gear_dynamics_msgs.msg import MeshAnalysis, MeshStateBlock
-        self.node = node
+        self.ros = ros_node
         self.Block = MeshStateBlock
-        self.pub = node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
+        self.pub = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
         self.analyses, self.diagnostics = [], []
         self.lock = threading.Lock()
-        node.create_subscription(MeshAnalysis, topics.ANALYSIS, self._on_analysis, topics.qos())
-        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, 50)
+        ros_node.create_subscription(MeshAnalysis, topics.ANALYSIS, self._on_analysis, topics.qos())
+        ros_node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, 50)
         self.executor = executor
         self.thread = threading.Thread(target=executor.spin, daemon=True)
         self.thread.start()
@@ -91,11 +91,18 @@ class Rig:
                 with self.lock:
                     self.diagnostics.append((time.monotonic(), status_level(st), st.message))
 
-    def wait_matched(self, count=1, timeout=30.0):
+    def wait_matched(self, timeout=60.0):
+        """Until the analyzer under test receives blocks: one-block 'handshake' mesh messages until
+        its log names that mesh (a subscription count is not enough: a SIGKILLed analyzer stays
+        matched until its lease runs out). The handshake mesh is never analysed."""
         end = time.monotonic() + timeout
-        while self.pub.get_subscription_count() < count:
-            assert time.monotonic() < end, "the analyzer never subscribed to /gear/state"
-            time.sleep(0.05)
+        while "mesh 'handshake'" not in self.node.log():
+            assert time.monotonic() < end, f"the analyzer never received /gear/state:\n{self.node.log()}"
+            msg = self.Block(mesh_name="handshake", model_name="test", sample_period=DT, first_sample_index=0,
+                             dte=[0.0], dte_rate=[0.0], mesh_force=[0.0], pinion_speed=[0.0], gear_speed=[0.0],
+                             mesh_phase=[0.0], contact_state=[1])
+            self.pub.publish(msg)
+            time.sleep(0.1)
 
     def publish(self, arrays, model="gear_pair", mesh="mesh", sample_period=DT, pace=0.002):
         """Publish the arrays in BLOCK-sample blocks, continuing the mesh's stream index; returns the
@@ -133,14 +140,19 @@ class Rig:
                 out.append((i0, m))
         return out
 
-    def wait_for(self, predicate, timeout=30.0, what="condition"):
+    node = None          # the analyzer under test: its log goes into a timeout's message
+
+    def wait_for(self, predicate, timeout=60.0, what="condition"):
+        """Poll ``predicate`` until it returns something true (generous: the 2 cores are shared)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             got = predicate()
             if got:
                 return got
             time.sleep(0.05)
-        raise AssertionError(f"timed out waiting for {what}; diagnostics {self.diagnostics[-3:]}")
+        log = self.node.log()[-3000:] if self.node is not None else ""
+        raise AssertionError(f"timed out waiting for {what}; diagnostics {self.diagnostics[-3:]}; "
+                             f"{len(self.analyses)} analyses; analyzer log:\n{log}")
 
     def level_after(self, t0, timeout=10.0):
         """The first diagnostics (level, message) received after monotonic time t0."""
@@ -157,10 +169,13 @@ def rig(ros_node, ros_executor):
     ros_executor.shutdown(timeout_sec=1.0)
 
 
-def analyzer(**params):
+def analyzer(rig=None, **params):
     base = {"window": WINDOW, "hop": HOP, "stability_map": "", "stale_after": 30.0}
     base.update(params)
-    return NodeProcess("mesh_analyzer", params=base)
+    node = NodeProcess("mesh_analyzer", params=base)
+    if rig is not None:
+        rig.node = node
+    return node
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +185,7 @@ def conditions():
 
 
 def test_statistics_equal_numpy_and_levels_follow_the_conditions(rig, conditions):
-    with analyzer() as node:
+    with analyzer(rig) as node:
         node.wait_ready()
         rig.wait_matched()
         seen = []
@@ -220,7 +235,7 @@ def test_error_ahead_of_an_unstable_band_during_a_run_up(rig, tmp_path):
         Band(7000 * rpm, 8000 * rpm, "NI", "stable", 17, "period-17, no impact")), "test")
     path = write_stability_map(tmp_path / "map.yaml", smap)
     arrays = amt_run_up()
-    with analyzer(stability_map=str(path), lookahead=5.0) as node:
+    with analyzer(rig, stability_map=str(path), lookahead=5.0) as node:
         node.wait_ready()
         assert "3 bands" in node.log()
         rig.wait_matched()
@@ -249,12 +264,12 @@ def test_a_killed_analyzer_does_not_disturb_the_rest(rig, conditions):
     every block in order, and a new analyzer picks the stream up and publishes again."""
     from gear_dynamics_msgs.msg import MeshStateBlock
     got = []
-    rig.node.create_subscription(MeshStateBlock, topics.STATE, lambda m: got.append(m.first_sample_index),
+    rig.ros.create_subscription(MeshStateBlock, topics.STATE, lambda m: got.append(m.first_sample_index),
                                  topics.state_qos())
     arrays = conditions["no impact"]
-    with analyzer() as node:
+    with analyzer(rig) as node:
         node.wait_ready()
-        rig.wait_matched(count=2)                # the analyzer and this process's own subscriber
+        rig.wait_matched()
         rig.publish(arrays)
         rig.wait_for(lambda: rig.analyses, what="a first analysis")
         worker = threading.Thread(target=lambda: rig.publish(arrays, pace=0.005))
@@ -271,14 +286,10 @@ def test_a_killed_analyzer_does_not_disturb_the_rest(rig, conditions):
     assert got == sorted(got) and len(set(got)) == n_blocks
     with rig.lock:
         before = len(rig.analyses)
-    with analyzer() as again:
+    with analyzer(rig) as again:
         again.wait_ready()
-        # the dead reader may still count as matched until its lease expires: keep streaming until
-        # the new analyzer's first window comes back
-        for _ in range(4):
-            rig.publish(arrays)
-            if len(rig.analyses) > before:
-                break
+        rig.wait_matched()
+        rig.publish(arrays)
         rig.wait_for(lambda: len(rig.analyses) > before, what="analyses from the new analyzer")
         assert again.alive()
 
@@ -290,7 +301,7 @@ def test_a_gap_restarts_the_window_and_warns(rig, conditions):
     half = len(arrays["dte"]) // 2 // BLOCK * BLOCK
     first_part = {f: a[:half] for f, a in arrays.items()}
     second_part = {f: a[half:] for f, a in arrays.items()}
-    with analyzer() as node:
+    with analyzer(rig) as node:
         node.wait_ready()
         rig.wait_matched()
         rig.publish(first_part)

@@ -141,6 +141,8 @@ class MeshAnalyzer(Node):
         m = self.meshes.get(name)
         if m is None:
             m = self.meshes[name] = _Mesh(msg.model_name, self.sample_window(sp))
+            self.get_logger().info(f"mesh {name!r} of model {msg.model_name!r}: first block; sample period {sp:g} s, "
+                                   f"window {m.window.window} samples, hop {m.window.hop}")
         elif m.window.sample_period is not None and abs(m.window.sample_period - sp) > 1e-9 * sp:
             # a new sample period: a window of the same duration in the new samples
             old, m.window = m.window, self.sample_window(sp)
