@@ -79,8 +79,8 @@ def bench_decode(db, n):
 def bench_measured(blocks=25):
     """The rig simulator's measured-DTE stream (amt_two_speed, 64 RK4 steps per mesh period at
     12,000 rpm): compute time per second of stream at the top speed (< 1: keeps up in real time)."""
+    from gear_dynamics.hil.dynamometer import MeasuredStream
     from gear_dynamics.hil.profiles import run_up
-    from gear_dynamics.nodes.rig_simulator import MeasuredStream
     stream = MeasuredStream("amt_two_speed", run_up(0.0, 12000.0, ramp_s=1.0, hold_s=10.0), 0.05)
     stream.next_block()                            # kernels loaded
     stream.skip_to(int(2.0 / stream.block_s))      # on the top hold

@@ -9,17 +9,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from gear_dynamics.hil.dynamometer import FirstOrderMotor, MeasuredStream, brake_torque, perturbed_model_data
 from gear_dynamics.hil.profiles import RPM, constant, run_up, steps
 from gear_dynamics.io.config_loader import load_yaml
 from gear_dynamics.io.models import load_model_spec, resolve_model_path
+from gear_dynamics.io.slcan import default_pty_link
 from gear_dynamics.model import parse_model
-from gear_dynamics.nodes.rig_simulator import (
-    FirstOrderMotor,
-    MeasuredStream,
-    brake_torque,
-    default_pty_link,
-    perturbed_model_data,
-)
 
 
 @pytest.mark.parametrize("profile", [

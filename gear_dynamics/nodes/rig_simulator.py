@@ -18,12 +18,11 @@
   the engine runs in a worker process, so its GIL-holding kernels never delay the frames.
 
 The profile's time 0 is the node's start (logged as ``profile start: <unix time>``). The plain
-parts (the motor response, the brake law, the perturbed model, the measured stream) are the
-classes above the node and are tested without ROS.
+parts (the motor response, the brake law, the perturbed model, the measured stream) are in
+``gear_dynamics.hil.dynamometer`` and are tested without ROS.
 """
 from __future__ import annotations
 
-import copy
 import math
 import sys
 import threading
@@ -33,7 +32,8 @@ import numpy as np
 from rclpy.node import Node
 
 from gear_dynamics.errors import ConfigError
-from gear_dynamics.hil.profiles import KINDS, RPM, DriveProfile, from_parameters
+from gear_dynamics.hil.dynamometer import FirstOrderMotor, MeasuredStream, brake_torque, measured_worker
+from gear_dynamics.hil.profiles import KINDS, RPM, from_parameters
 from gear_dynamics.io.can_codec import (
     NMT_OPERATIONAL,
     DampingFrame,
@@ -50,202 +50,6 @@ from gear_dynamics.nodes.parameters import Param, declare_parameters
 
 NODE_NAME = "rig_simulator"
 MAX_LATE_SLOTS = 3          # a status frame later than this many cycles is dropped, not sent in a burst
-
-
-# ----------------------------------------------------------------------------- plain rig models
-
-class FirstOrderMotor:
-    """Speed of a drive whose speed control lags its setpoint: tau dw/dt = w_set(t) - w.
-
-    ``w_set`` is the profile's piecewise-linear speed; on a segment w_set = a + b s the exact
-    solution is w(s) = w_set(s) - b tau + (w0 - a + b tau) exp(-s / tau), applied segment by
-    segment, so the response is exact at any query time (no integration step). Queries must be
-    non-decreasing in time. tau = 0 follows the profile exactly.
-    """
-
-    def __init__(self, profile: DriveProfile, tau: float, w0: float | None = None):
-        self.profile = profile
-        self.tau = float(tau)
-        self.t = 0.0
-        self.w = float(profile.at(0.0).speed if w0 is None else w0)
-
-    def _segment(self, s: float):
-        """(setpoint at s from the right, slope, end of the linear piece) of the profile at time s."""
-        tt, ww = self.profile.time, self.profile.speed
-        j = int(np.searchsorted(tt, s, side="right"))
-        if j >= len(tt):
-            return float(ww[-1]), 0.0, math.inf
-        if j == 0:
-            return float(ww[0]), 0.0, float(tt[0])
-        t0, t1 = tt[j - 1], tt[j]
-        b = (ww[j] - ww[j - 1]) / (t1 - t0)
-        return float(ww[j - 1] + b * (s - t0)), float(b), float(t1)
-
-    def speed(self, t: float) -> float:
-        """Motor speed at profile time t, rad/s."""
-        if t < self.t:
-            raise ValueError(f"motor queried at t={t!r} before the last query {self.t!r}")
-        if self.tau == 0.0:
-            self.t, self.w = t, self.profile.at(t).speed
-            return self.w
-        while self.t < t:
-            a, b, end = self._segment(self.t)
-            s1 = min(end, t)
-            h = s1 - self.t
-            e = math.exp(-h / self.tau)
-            self.w = (a + b * h) - b * self.tau + (self.w - a + b * self.tau) * e
-            self.t = s1
-        return self.w
-
-    def acceleration(self) -> float:
-        """dw/dt at the last queried time, rad/s^2."""
-        a, b, _ = self._segment(self.t)
-        if self.tau == 0.0:
-            return b
-        return (a - self.w) / self.tau
-
-
-def brake_torque(profile_torque: float, speed: float, c0: float, c1: float) -> float:
-    """Brake torque: the profile's setpoint plus a speed-dependent absorber law c0 + c1 w^2 (N m).
-
-    The speed-dependent part resists rotation (sign of w), like a water-brake or fan load.
-    """
-    return profile_torque + math.copysign(c0 + c1 * speed * speed, speed) if speed != 0.0 else profile_torque
-
-
-def perturbed_model_data(data: dict, stiffness_error: float, damping_error: float) -> dict:
-    """A copy of a model's YAML mapping with every mesh's stiffness x (1 + stiffness_error) and
-    damping x (1 + damping_error): the "real" rig that differs from the model."""
-    out = copy.deepcopy(data)
-    ks, kd = 1.0 + stiffness_error, 1.0 + damping_error
-    for mesh in out.get("meshes", []) or []:
-        st = mesh.get("stiffness")
-        if isinstance(st, dict):
-            if "geometry" in st:
-                # geometry stiffness is divided by its scale: a smaller scale is a stiffer mesh
-                if "scale" in st:
-                    st["scale"] = float(st["scale"]) / ks
-                else:
-                    units = (out.get("model") or {}).get("units", "SI")
-                    base = 1.0 if units == "SI" else float((out["model"].get("scales") or {})["stiffness_N_per_m"])
-                    st["scale"] = base / ks
-            else:
-                if "mean" in st:
-                    st["mean"] = float(st["mean"]) * ks
-                for h in st.get("harmonics", []) or []:
-                    for key in ("amplitude", "cos", "sin"):
-                        if key in h:
-                            h[key] = float(h[key]) * ks
-        dm = mesh.get("damping")
-        if isinstance(dm, dict):
-            for key in ("coefficient", "ratio"):
-                if key in dm:
-                    dm[key] = float(dm[key]) * kd
-    name = (out.get("model") or {}).get("name", "model")
-    out.setdefault("model", {})["name"] = f"{name}+perturbed"
-    return out
-
-
-class MeasuredStream:
-    """The "measured" DTE: a perturbed model driven kinematically by the rig's motor speed.
-
-    ``next_block()`` integrates one block (profile time [k T, (k+1) T)) with the drive speed
-    ramped from the motor's speed at the block's start to its end, adds Gaussian noise
-    (``noise_dte`` m, seeded) to the DTE and returns (k, block start time, {mesh: arrays}).
-    The RK4 step gives ``steps_per_mesh_period`` steps per mesh period at the profile's top
-    speed (never coarser than the model file's own step, which keeps the stiff shaft modes
-    stable at low speed).
-    """
-
-    def __init__(self, model_name: str, profile: DriveProfile, motor_tau: float, *, drive: str = "motor",
-                 stiffness_error: float = 0.05, damping_error: float = 0.1, noise_dte: float = 1e-7,
-                 seed: int = 1, block_s: float = 0.02, steps_per_mesh_period: int = 64, decimation: int = 4):
-        from gear_dynamics.io.config_loader import load_yaml
-        from gear_dynamics.io.models import resolve_model_path
-        from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
-        from gear_dynamics.model.timing import step_for_mesh
-        path = resolve_model_path(model_name)
-        data = perturbed_model_data(load_yaml(path), stiffness_error, damping_error)
-        spec = parse_model(data, source=f"{path} (perturbed)")
-        names = [d.name for d in spec.drives]
-        if drive not in names:
-            raise ConfigError(f"node {NODE_NAME}", "parameter measured_drive", drive, f"one of {names}")
-        ref = compile_model(spec)                      # the model as its file drives it: its own step
-        spm_file = int(spec.solver.get("steps_per_mesh_period", 64))
-        dt_file = spec.solver.get("dt") or step_for_mesh(ref, spm_file)
-        self.motor = FirstOrderMotor(profile, motor_tau)
-        w0 = self.motor.speed(0.0)
-        spec = spec.with_drive(drive, "speed", w0)
-        self.model = compile_model(spec)
-        w_top = float(np.max(np.abs(profile.speed)))
-        dt = float(dt_file)
-        if w_top > 0:
-            dv = np.array([d.value for d in spec.drives], float)
-            dv[names.index(drive)] = w_top
-            dt = min(dt, step_for_mesh(self.model, steps_per_mesh_period, drive_values=dv))
-        self.dt = dt
-        self.sample_period = dt * decimation
-        n = max(1, int(round(block_s / self.sample_period)))
-        self.block_s = n * self.sample_period
-        self.samples_per_block = n
-        self.sim = Simulator(self.model, RK4(dt), self.sample_period)
-        self.drive = drive
-        y0 = self.model.initial_state()
-        nd = self.model.n_dof
-        dof = spec.drives[names.index(drive)].dof
-        v_ref = y0[nd + spec.dof_index(dof)]
-        # start in rigid rolling at the motor's initial speed (the file's initial conditions scaled)
-        y0[nd:2 * nd] *= (w0 / v_ref) if v_ref != 0 else 0.0
-        self.state = self.sim.initial_state(y0, drive={drive: w0})
-        self.model_name = spec.name
-        self.meshes = [m.name for m in spec.meshes]
-        self.noise_dte = float(noise_dte)
-        self.rng = np.random.default_rng(seed)
-        self.k = 0
-
-    def skip_to(self, k: int) -> None:
-        """Jump to block k (catching up after falling behind the wall clock); the speed jumps too."""
-        self.k = max(self.k, k)
-
-    def next_block(self):
-        k = self.k
-        ta, tb = k * self.block_s, (k + 1) * self.block_s
-        if self.state.t < ta - 1e-12:      # skipped blocks: move the model's clock with the rig's
-            self.state.t = ta
-        wa = self.motor.speed(ta)
-        wb = self.motor.speed(tb)
-        block = self.sim.advance(self.state, self.block_s, drive={self.drive: (wa, wb)})
-        out = {}
-        for name in self.meshes:
-            ms = block.mesh(name)
-            dte = ms.dte + self.rng.normal(0.0, self.noise_dte, len(ms.dte)) if self.noise_dte > 0 else ms.dte
-            out[name] = (dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.gear_speed, ms.mesh_phase, ms.contact)
-        self.k = k + 1
-        return k, ta, out
-
-
-def _measured_worker(conn, stream_args) -> None:
-    """Worker process of the measured stream: receives a block index, returns that block."""
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the node stops it (its pipe closes, or None)
-    try:
-        stream = MeasuredStream(*stream_args[0], **stream_args[1])
-    except Exception as err:
-        conn.send(("error", f"{type(err).__name__}: {err}"))
-        return
-    while True:
-        try:
-            k = conn.recv()
-        except (EOFError, OSError):
-            return
-        if k is None:
-            return
-        stream.skip_to(k)
-        try:
-            conn.send(("block", stream.next_block()))
-        except Exception as err:
-            conn.send(("error", f"{type(err).__name__}: {err}"))
-            return
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -482,7 +286,7 @@ class RigSimulator(Node):
                                f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block (worker process)")
         ctx = mp.get_context("spawn")
         conn, child = ctx.Pipe()
-        self._worker = ctx.Process(target=_measured_worker, args=(child, self._stream_args), daemon=True,
+        self._worker = ctx.Process(target=measured_worker, args=(child, self._stream_args), daemon=True,
                                    name="rig-measured")
         self._worker.start()
         self._worker_conn = conn
