@@ -94,11 +94,11 @@ def test_definition_text_appends_dependencies_as_rosbag2_does():
     assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/msg/Header", "MSG: builtin_interfaces/msg/Time"]
 
 
-@pytest.mark.parametrize("split", [{"max_file_size": 20_000}, {"max_file_duration": 0.1}])
+@pytest.mark.parametrize("split", [{"max_file_size": 70_000}, {"max_file_duration": 0.1}])
 def test_split_bags_read_whole(tmp_path, split):
-    sent = write_suite_bag(tmp_path / "s", chunk_size=4096, **split)
+    sent = write_suite_bag(tmp_path / "s", n=80, chunk_size=4096, **split)
     files = sorted((tmp_path / "s").glob("*.mcap"))
-    assert len(files) >= 3
+    assert 3 <= len(files) <= 10, len(files)
     meta = yaml.safe_load((tmp_path / "s" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["relative_file_paths"] == [f"s_{k}.mcap" for k in range(len(files))]
     assert sum(f["message_count"] for f in meta["files"]) == len(sent)
