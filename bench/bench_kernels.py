@@ -12,9 +12,10 @@
 4. first compile and cached start of the generated kernel (amt_two_speed, RK4), each in a
    fresh subprocess with an empty / filled kernel cache directory (targets < 15 s, < 1 s).
 
-Times are thread CPU time (CLOCK_THREAD_CPUTIME_ID, both for C and Python), best of 3: the
-machine is shared, and CPU time is what one dedicated core would spend; wall time is printed
-beside it. The process pins itself to one CPU. Compile time is excluded from 1-3 (warm-up).
+Times are thread CPU time (CLOCK_THREAD_CPUTIME_ID, both for C and Python; process CPU time
+for the compile), best of 3: the machine is shared, and CPU time is what one dedicated core
+would spend; wall time is printed beside it. The process pins itself to one CPU. Compile
+time is excluded from 1-3 (warm-up).
 
     .venv/bin/python bench/bench_kernels.py          # from the repo root, ~2-4 min (compiles)
 """
@@ -247,17 +248,20 @@ def section_realtime():
 START_CODE = """
 import time
 t0 = time.perf_counter()
+c0 = time.process_time()
 from gear_dynamics.io.models import load_model
 from gear_dynamics.model import RK4, Simulator
 from gear_dynamics.model.timing import step_for_mesh
 m = load_model("amt_two_speed")
 dt = step_for_mesh(m, 64)
 t1 = time.perf_counter()
+c1 = time.process_time()
 sim = Simulator(m, RK4(dt), sample_period=4 * dt)      # generates (or finds) the module
 sim.advance(sim.initial_state(), 4 * dt)                # compiles (or loads) the machine code
 t2 = time.perf_counter()
+c2 = time.process_time()
 st = sim._loops.rk4_run.stats
-print(t2 - t1, t1 - t0, len(st.cache_hits), len(st.cache_misses))
+print(c2 - c1, t2 - t1, c1 - c0, len(st.cache_hits), len(st.cache_misses))
 """
 
 
@@ -272,10 +276,10 @@ def section_compile():
             if out.returncode != 0:
                 print(f"  {label}: failed: {out.stderr.strip().splitlines()[-1]}")
                 return
-            kernel_s, import_s, hits, misses = out.stdout.split()
-            got.append(float(kernel_s))
-            print(f"  {label}: {float(kernel_s):.2f} s to a first block (imports and model load before it: "
-                  f"{float(import_s):.2f} s; numba cache hits {hits}, misses {misses})")
+            cpu_s, wall_s, import_s, hits, misses = out.stdout.split()
+            got.append(float(cpu_s))
+            print(f"  {label}: {float(cpu_s):.2f} s cpu ({float(wall_s):.2f} s wall) to a first block (imports "
+                  f"and model load before it: {float(import_s):.2f} s cpu; numba cache hits {hits}, misses {misses})")
     print(f"RESULT first compile {got[0]:.1f} s (target < {FIRST_COMPILE_TARGET:.0f} s): "
           f"{verdict(got[0] < FIRST_COMPILE_TARGET)}; cached start {got[1]:.2f} s (target < "
           f"{CACHED_START_TARGET:.0f} s): {verdict(got[1] < CACHED_START_TARGET)}")

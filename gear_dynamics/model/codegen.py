@@ -509,10 +509,18 @@ def _apply_along(c: _Code, s: dict, line: int, dof_i: int, coef) -> None:
 
 
 def _state_ok_source(s: dict) -> list[str]:
+    ns = s["n_state"]
+    masked = [i for i, mask in enumerate(s["runaway_mask"]) if mask]
+    # one test first: a sum is non-finite when any term is (finite terms that overflow fall
+    # through to the ordered test, which passes them); then state_ok's own order decides
+    quick = " and ".join([f"math.isfinite({' + '.join(f'y[{i}]' for i in range(ns))})"]
+                         + [f"abs(y[{i}]) <= lim" for i in masked])
     out = ["@jit_kernel(inline=\"always\")",
            "def state_ok(M, y):",
            '    """kernel.state_ok unrolled: STATUS_NONFINITE for NaN/inf, STATUS_RUNAWAY past the limit."""',
-           "    lim = M.runaway[0]"]
+           "    lim = M.runaway[0]",
+           f"    if {quick}:",
+           "        return STATUS_OK"]
     for i, mask in enumerate(s["runaway_mask"]):
         out.append(f"    if not math.isfinite(y[{i}]):")
         out.append("        return STATUS_NONFINITE")
