@@ -56,6 +56,15 @@ def test_channel_changes_add_remove_and_retype():
     assert live_view.channel_changes(wanted, wanted) == ({}, [])
 
 
+def test_missing_topic_is_removed_after_consecutive_polls_a_retyped_one_at_once():
+    missing = {}
+    assert live_view.confirmed_removals(["/a"], {}, missing, polls=2) == []          # first poll without it
+    assert live_view.confirmed_removals([], {}, missing, polls=2) == [] and missing == {}   # back: forgotten
+    assert live_view.confirmed_removals(["/a"], {}, missing, polls=2) == []
+    assert live_view.confirmed_removals(["/a"], {}, missing, polls=2) == ["/a"] and missing == {}
+    assert live_view.confirmed_removals(["/b"], {"/b": "p/msg/B2"}, missing, polls=2) == ["/b"]
+
+
 def test_sdk_log_lines_accounted():
     assert live_view.sdk_event("Registered client 127.0.0.1:5000") == ("connected", "127.0.0.1:5000")
     assert live_view.sdk_event("Unregistered client 127.0.0.1:5000") == ("disconnected", "127.0.0.1:5000")
@@ -123,6 +132,7 @@ class Client:
         self.subscriptions: dict[int, str] = {}   # subscription id -> topic
         self.decoders: dict[str, object] = {}
         self.server_info = None
+        self.retry: list[int] = []                # channel ids the server did not know yet when we subscribed
 
     @classmethod
     async def connect(cls, port: int, receive_buffer: int | None = None):
@@ -148,6 +158,10 @@ class Client:
             elif msg["op"] == "advertise":
                 for ch in msg["channels"]:
                     self.channels[ch["topic"]] = ch
+            elif msg["op"] == "status" and msg["message"].startswith("Unknown channel ID: "):
+                # the SDK sends "advertise" before it files the channel for this client (connected_client.rs,
+                # advertise_channels); a client that subscribes at once can be early: subscribe again
+                self.retry.append(int(msg["message"].rsplit(" ", 1)[1]))
             elif msg["op"] == "unadvertise":
                 self.unadvertised.update(msg["channelIds"])
                 for t in [t for t, ch in self.channels.items() if ch["id"] in msg["channelIds"]]:
@@ -165,6 +179,13 @@ class Client:
             return self.handle(await asyncio.wait_for(self.ws.recv(), timeout))
         except TimeoutError:
             return None
+        finally:
+            if self.retry:
+                ids, self.retry = set(self.retry), []
+                subs = [{"id": sid, "channelId": self.channels[t]["id"]} for sid, t in self.subscriptions.items()
+                        if t in self.channels and self.channels[t]["id"] in ids]
+                await asyncio.sleep(0.05)
+                await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
     async def wait_channels(self, wanted, timeout: float = 30.0):
         end = time.monotonic() + timeout
@@ -338,7 +359,10 @@ def test_channels_follow_the_graph(ros_node):
     with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2,
                                           "topics": ["/live_view_test/*", "/diagnostics"]}) as lv:
         lv.wait_ready()
-        asyncio.run(session(served_port(lv)))
+        try:
+            asyncio.run(session(served_port(lv)))
+        except AssertionError as err:
+            raise AssertionError(f"{err}\nlive_view log:\n{lv.log()}") from err
         assert lv.stop() == 0, lv.log()        # SIGINT: server stopped, clean exit
 
 
@@ -388,13 +412,16 @@ def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node
                     return None
                 return live_view_status(reader.decode(r[0], r[2]))
 
-            end = time.monotonic() + 30.0
-            while not got_probe:                       # until the node's ROS subscription matched
-                assert time.monotonic() < end, "no block forwarded"
+            # until the node's ROS subscription matched and both clients' subscriptions are in effect
+            end, stalled_probe = time.monotonic() + 30.0, False
+            while not (got_probe and stalled_probe):
+                assert time.monotonic() < end, f"no block forwarded (reader {got_probe}, stalled {stalled_probe})"
                 pub.publish(probe)
                 t_end = time.monotonic() + 0.2
                 while time.monotonic() < t_end:
                     book(await reader.recv(0.05))
+                    r = await stalled.recv(0.01)
+                    stalled_probe = stalled_probe or bool(r and r[0] == topics.STATE)
             stalled.ws.transport.pause_reading()       # from here on the stalled client reads nothing
             publish_s, t_next = [], time.monotonic()
             for b in blocks:
@@ -420,12 +447,15 @@ def test_stalled_client_is_bounded_and_reported_while_a_reader_keeps_up(ros_node
     with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2, "client_queue_depth": 128,
                                           "topics": ["/gear/state", "/diagnostics"]}) as lv:
         lv.wait_ready()
-        seen, final, publish_s = asyncio.run(session(served_port(lv)))
+        try:
+            seen, final, publish_s = asyncio.run(session(served_port(lv)))
+        except AssertionError as err:
+            raise AssertionError(f"{err}\nlive_view log:\n{lv.log()}") from err
 
     assert seen == [k * n_samples for k in range(n_blocks)], f"reader got {len(seen)} of {n_blocks} blocks"
     assert final is not None, "no diagnostics from live_view after the last block"
     st, values = final
-    assert st.level == 1 and "behind" in st.message     # WARN
+    assert st.level == 1 and "behind" in st.message, (st.message, values)     # WARN
     assert int(values["outbox_overflow_reports"]) >= 1 and values["clients_behind"].startswith("127.0.0.1:")
     assert int(values["clients"]) == 2
     assert int(values["messages_offered_to_clients"]) >= 2 * n_blocks

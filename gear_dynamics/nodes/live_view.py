@@ -49,6 +49,7 @@ NODE_NAME = "live_view"
 HOST = "127.0.0.1"                          # loopback only; a remote operator tunnels (ssh -L)
 SUBPROTOCOL = "foxglove.sdk.v1"             # what the foxglove-sdk server speaks (its handshake.rs)
 OVERFLOW_RECENT_S = 35.0                    # the SDK reports a full outbox at most once per 30 s
+MISSING_POLLS = 2                           # a topic is unadvertised once it was missing in this many polls in a row
 
 PARAMS = (
     Param("port", 8765, "TCP port of the Foxglove WebSocket server on 127.0.0.1; 0 lets the OS pick a free "
@@ -95,6 +96,26 @@ def channel_changes(current: dict[str, str], wanted: dict[str, str]) -> tuple[di
     remove = sorted(t for t, typ in current.items() if wanted.get(t) != typ)
     add = {t: typ for t, typ in sorted(wanted.items()) if current.get(t) != typ}
     return add, remove
+
+
+def confirmed_removals(remove: list[str], wanted: dict[str, str], missing: dict[str, int],
+                       polls: int = MISSING_POLLS) -> list[str]:
+    """The topics of ``remove`` to unadvertise now: one whose type changed at once, one that is missing from the
+    graph only after ``polls`` polls in a row (a momentary gap in the graph must not make an operator's panels
+    flicker). ``missing`` (topic -> polls missing so far) is updated in place."""
+    now = []
+    for t in remove:
+        if t in wanted:                      # still there, with another type
+            now.append(t)
+            missing.pop(t, None)
+            continue
+        missing[t] = missing.get(t, 0) + 1
+        if missing[t] >= polls:
+            now.append(t)
+            del missing[t]
+    for t in [t for t in missing if t not in remove]:
+        del missing[t]                       # back in the graph
+    return now
 
 
 # What the foxglove-sdk server logs (Rust tracing, forwarded to Python logging), version 0.30:
@@ -198,6 +219,7 @@ class LiveView(Node):
         self._connected: set[str] = set()          # addresses the SDK registered
         self._overflows: dict[str, ClientStats] = {}
         self._skipped: dict[str, str] = {}         # topic -> why it is not offered
+        self._missing: dict[str, int] = {}         # topic -> polls in a row without a publisher
         self.diag = Diagnostics(self, "Foxglove live view")
 
         self._tap = _SdkLogTap(self)
@@ -235,8 +257,11 @@ class LiveView(Node):
         for t in [t for t in self._skipped if t not in wanted]:
             del self._skipped[t]
         current = {t: s.type_name for t, s in self._topics.items()}
-        add, remove = channel_changes(current, {t: v for t, v in wanted.items() if t not in self._skipped})
-        for topic in remove:
+        offered = {t: v for t, v in wanted.items() if t not in self._skipped}
+        add, remove = channel_changes(current, offered)
+        for topic in confirmed_removals(remove, offered, self._missing):
+            self.get_logger().info(f"unadvertised {topic}" + (" (its type changed)" if topic in offered
+                                                                 else " (no publisher left)"))
             self._drop_topic(topic)
         for topic, type_name in add.items():
             try:
@@ -251,6 +276,7 @@ class LiveView(Node):
             with self._lock:
                 self._topics[topic] = _Topic(type_name, ch)
                 self._by_channel[ch.id()] = topic
+            self.get_logger().info(f"advertised {topic} ({type_name})")
         self._reconcile_subscriptions()
         self._report()
 
