@@ -195,6 +195,8 @@ class FoxgloveClient:
     def __init__(self, ws, name):
         self.ws, self.name = ws, name
         self.keep_state = name == "reader"
+        self.retry = []                    # channel ids to subscribe to again
+        self.sub_channel = {}              # subscription id -> channel id
         self.channels = {}                 # id -> topic
         self.sub_topic = {}                # subscription id -> topic
         self.frames = []                   # (recv monotonic, topic, log_time_ns, size)
@@ -219,6 +221,9 @@ class FoxgloveClient:
             m = json.loads(frame)
             if m["op"] == "advertise":
                 self.channels.update({ch["id"]: ch["topic"] for ch in m["channels"]})
+            elif m["op"] == "status" and m["message"].startswith("Unknown channel ID: "):
+                # the SDK advertises a channel before it files it for the client: subscribe again
+                self.retry.append(int(m["message"].rsplit(" ", 1)[1]))
             return
         sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
         topic = self.sub_topic[sub_id]
@@ -229,7 +234,7 @@ class FoxgloveClient:
     async def subscribe_all(self):
         subs = []
         for i, (cid, topic) in enumerate(sorted(self.channels.items()), start=1):
-            self.sub_topic[i] = topic
+            self.sub_topic[i], self.sub_channel[i] = topic, cid
             subs.append({"id": i, "channelId": cid})
         await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
@@ -243,6 +248,10 @@ class FoxgloveClient:
                 self.handle(await asyncio.wait_for(self.ws.recv(), left))
             except TimeoutError:
                 break
+            if self.retry:
+                ids, self.retry = set(self.retry), []
+                await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": i, "channelId": c} for i, c in self.sub_channel.items() if c in ids]}))
 
 
 def print_table(rows):
@@ -277,6 +286,7 @@ async def client_phases(port, mon, cpu, phase_s, rows):
 
     stalled = await FoxgloveClient.connect(port, "stalled")
     await stalled.subscribe_all()
+    await stalled.read_for(1.0)                   # its subscriptions in effect (and any early one repeated)
     stalled.ws.transport.pause_reading()          # never reads from here on
     t0 = time.monotonic()
     cpu.start()
