@@ -9,8 +9,8 @@ What foxglove_bridge does on an apt ROS install, for a pip-only machine, through
   text is :func:`gear_dynamics.io.ros_schema.message_definition`, the same the recorder
   writes into its MCAP files, so a live client and a bag reader decode alike;
 - channels follow the graph: it is polled every ``discovery_period`` s, and a topic
-  that appears is advertised, one that lost its last publisher (or changed type) is
-  unadvertised;
+  that appears is advertised, one without a publisher in MISSING_POLLS polls in a row is
+  unadvertised (one that changed type at once, and advertised again);
 - a topic is subscribed in ROS only while at least one WebSocket client subscribes to
   its channel (as foxglove_bridge does): nobody watching costs the suite nothing;
 - messages are forwarded as received: an rclpy subscription with ``raw=True`` hands the
