@@ -250,3 +250,27 @@ def test_a_slow_run_up_is_not_called_chaotic_where_the_held_speed_is_periodic(am
         a = analyse(w, dt, settled_s=math.inf)
         assert a.severity != SEVERITY_ERROR, a.verdict_reason
         assert "speed changing" in a.verdict_reason or a.poincare_period > 0
+
+
+def test_aligned_windows_end_on_multiples_of_the_hop_whatever_the_start():
+    """Two windows over one stream, one joined late and mid-hop: both analyse the windows that end
+    at indices 300, 330, 360, ..., with the same samples (what makes a replay reproduce a live run)."""
+    def run(start):
+        w = SampleWindow(window=100, hop=30, aligned=True)
+        got = []
+        for first in range(start, 600, 20):
+            w.push(first, first * 1_000_000, 1e-3, block(first, 20))
+            if w.hop_due():
+                win = w.take()
+                got.append((win.first_index + len(win), win.stamp_ns, win.arrays["dte"].copy()))
+        return got
+    a, b = run(0), run(260)
+    ends_a = [e for e, _, _ in a]
+    assert ends_a[:4] == [120, 150, 180, 210] and all(e % 30 == 0 for e in ends_a)
+    common = {e for e, _, _ in b} & set(ends_a)
+    assert len(common) >= 8
+    for (ea, sa, da) in a:
+        for (eb, sb, db) in b:
+            if ea == eb:
+                assert sa == sb == (ea - 100) * 1_000_000
+                assert np.array_equal(da, db) and np.array_equal(da, np.arange(ea - 100.0, ea))

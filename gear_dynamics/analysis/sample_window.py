@@ -5,7 +5,9 @@ Blocks arrive with the index of their first sample in the stream; the window kee
 restarted) or a change of the sample period restarts the window, so an analysed window is always
 one unbroken run of equally spaced samples. ``hop_due`` tells when ``hop`` new samples have come
 in since the last analysis: hops count samples, not wall time, so a replayed bag gives the same
-windows at any playback rate.
+windows at any playback rate. With ``aligned=True`` the analysed windows end at stream indices
+that are whole multiples of ``hop`` (``take_aligned``), so a replay that starts anywhere in the
+stream (or a window restarted after a gap) analyses exactly the windows the live run did.
 """
 from __future__ import annotations
 
@@ -28,15 +30,18 @@ class WindowSamples:
 
 
 class SampleWindow:
-    def __init__(self, window: int, hop: int):
+    def __init__(self, window: int, hop: int, aligned: bool = False):
         if not (window >= 2 and 1 <= hop):
             raise ValueError(f"window {window} and hop {hop} samples: expected window >= 2, hop >= 1")
         self.window = int(window)
         self.hop = int(hop)
+        self.aligned = bool(aligned)
+        # an aligned window may end up to one hop before the newest sample: keep that much more
+        self._keep = self.window + (self.hop if self.aligned else 0)
         self.gaps = 0             # restarts after dropped samples
         self.restarts = 0         # restarts for any reason (gap, overlap, sample period)
         self.dropped_samples = 0
-        self._cap = 2 * self.window + 4096
+        self._cap = 2 * self._keep + 4096
         self._buf = {f: np.zeros(self._cap, np.int8 if f == "contact_state" else float) for f in FIELDS}
         self._reset()
         self.sample_period = None
@@ -46,6 +51,7 @@ class SampleWindow:
         self._next_index = None        # stream index the next block must start at
         self._end_stamp_ns = 0         # stamp of the sample at _end (one past the newest)
         self._since_hop = 0
+        self._last_end = -1            # aligned: stream index one past the last window taken
 
     def __len__(self) -> int:
         return self._end - self._start
@@ -73,12 +79,12 @@ class SampleWindow:
             self._next_index = first_index
             return reason
         if n >= self._cap:
-            arrays = {f: np.asarray(arrays[f])[-self.window:] for f in FIELDS}
-            first_index += n - self.window
-            stamp_ns += round((n - self.window) * sample_period * 1e9)
-            n = self.window
+            arrays = {f: np.asarray(arrays[f])[-self._keep:] for f in FIELDS}
+            first_index += n - self._keep
+            stamp_ns += round((n - self._keep) * sample_period * 1e9)
+            n = self._keep
         if self._end + n > self._cap:
-            keep = min(len(self), self.window)
+            keep = min(len(self), self._keep)
             for f in FIELDS:
                 b = self._buf[f]
                 b[:keep] = b[self._end - keep:self._end]
@@ -86,8 +92,8 @@ class SampleWindow:
         for f in FIELDS:
             self._buf[f][self._end:self._end + n] = arrays[f]
         self._end += n
-        if len(self) > self.window:
-            self._start = self._end - self.window
+        if len(self) > self._keep:
+            self._start = self._end - self._keep
         self._next_index = first_index + n
         self._end_stamp_ns = stamp_ns + round(n * sample_period * 1e9)
         self._since_hop += n
@@ -97,11 +103,34 @@ class SampleWindow:
         return len(self) >= self.window
 
     def hop_due(self) -> bool:
-        """A full window with at least ``hop`` new samples since the last :meth:`take`."""
-        return self.full() and self._since_hop >= self.hop
+        """Unaligned: a full window with at least ``hop`` new samples since the last :meth:`take`.
+        Aligned: a window ending at a multiple of ``hop`` newer than the last one taken is in the buffer."""
+        if not self.aligned:
+            return self.full() and self._since_hop >= self.hop
+        if self._next_index is None:
+            return False
+        end = (self._next_index // self.hop) * self.hop
+        return end > self._last_end and end - self.window >= self._next_index - len(self)
+
+    def take_aligned(self) -> WindowSamples:
+        """The window ``[E - window, E)`` with E the newest multiple of ``hop`` in the buffer."""
+        end = (self._next_index // self.hop) * self.hop
+        back = self._next_index - end                      # samples newer than the window's end
+        if end - self.window < self._next_index - len(self):
+            raise ValueError("no aligned window in the buffer (check hop_due first)")
+        self._last_end = end
+        self._since_hop = 0
+        hi = self._end - back
+        lo = hi - self.window
+        stamp = self._end_stamp_ns - round((back + self.window) * self.sample_period * 1e9)
+        return WindowSamples(end - self.window, stamp, self.sample_period,
+                             {f: self._buf[f][lo:hi] for f in FIELDS})
 
     def take(self) -> WindowSamples:
-        """The newest ``window`` samples (views into the buffer); resets the hop count."""
+        """The newest ``window`` samples (views into the buffer); resets the hop count.
+        An aligned window gives the aligned one (:meth:`take_aligned`)."""
+        if self.aligned:
+            return self.take_aligned()
         self._since_hop = 0
         n = min(len(self), self.window)
         lo = self._end - n

@@ -3,8 +3,9 @@
     ros2 run gear_dynamics mesh_analyzer --ros-args --params-file config/mesh_analyzer.yaml
 
 Each mesh seen on /gear/state (or the one named by ``mesh``) gets its own sliding window of
-``window`` s; every ``hop`` s of samples (sample time, not wall time) the newest window is
-analysed by ``gear_dynamics.analysis.window_analysis.analyze_window`` (statistics, order
+``window`` s; the windows that end at a stream sample index that is a whole multiple of ``hop`` s
+of samples (sample time, not wall time; so a replay from any point, at any rate, gives the same
+windows) are analysed by ``gear_dynamics.analysis.window_analysis.analyze_window`` (statistics, order
 spectrum, Poincare section and period, 0-1 test, Lyapunov, contact regime, verdict) and published.
 A gap in ``first_sample_index`` restarts that mesh's window (counted in diagnostics).
 
@@ -170,7 +171,7 @@ class MeshAnalyzer(Node):
     def sample_window(self, sample_period: float) -> SampleWindow:
         """A window of ``window`` s and a hop of ``hop`` s in samples of ``sample_period``."""
         return SampleWindow(max(2, round(self.p["window"] / sample_period)),
-                            max(1, round(self.p["hop"] / sample_period)))
+                            max(1, round(self.p["hop"] / sample_period)), aligned=True)
 
     def analyse(self, name: str, m: _Mesh) -> None:
         w = m.window.take()
