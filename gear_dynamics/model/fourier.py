@@ -11,6 +11,10 @@ import numpy as np
 
 from gear_dynamics.model.fields import Section
 
+# The series is stored dense (orders 1..H) for every mesh and term and evaluated at every
+# right-hand side: an order of 1e8 would allocate gigabytes before anything ran.
+MAX_HARMONIC_ORDER = 512
+
 
 @dataclass(frozen=True)
 class FourierSeries:
@@ -62,7 +66,8 @@ def parse_series(sec: Section, *, mean_default: float | None = None) -> FourierS
     orders = []
     for h in items:
         h.reject_unknown({"order", "amplitude", "phase_rad", "cos", "sin"})
-        order = h.integer("order", min=1)
+        order = h.integer("order", min=1, max=MAX_HARMONIC_ORDER,
+                          why="every order up to the highest is stored and evaluated at each step")
         if order in [o for o, _, _ in orders]:
             raise h.error("order", order, "each harmonic order at most once")
         if h.has("amplitude"):

@@ -144,6 +144,15 @@ class DofRef:
             raise sec.error(key, body, f"a body with a {axis} DOF among: " + (", ".join(bodies) or "(none)"))
         return name
 
+    def translation(self, sec: Section, key: str) -> str:
+        """A translational DOF (axis x, y or z): what a bearing's element deflections are made of."""
+        name = self.get(sec, key)
+        moves = [n for n in self.names if n.rsplit(".", 1)[1] in ("x", "y", "z")]
+        if name not in moves:
+            raise sec.error(key, name, "a translational DOF (body.x, body.y or body.z) among: "
+                            + (", ".join(moves) or "(none)"))
+        return name
+
     def get(self, sec: Section, key: str, default=None) -> str | None:
         if not sec.has(key) and default is None:
             raise sec.error(key, "<missing>", "a DOF name 'body.axis'")
@@ -252,9 +261,10 @@ def _parse_bearing(sec: Section, ref: DofRef) -> RollingBearing:
             cage_dof = ref.get(cage, "dof")
             ratio = cage.number("ratio")
         rate = cage.number("rate", 0.0)
+    dof_y, dof_z = ref.translation(sec, "y"), ref.translation(sec, "z")
     return RollingBearing(
-        name=name, dof_y=ref.get(sec, "y"), dof_z=ref.get(sec, "z"),
-        dof_x=ref.get(sec, "x") if sec.has("x") else None,
+        name=name, dof_y=dof_y, dof_z=dof_z,
+        dof_x=ref.translation(sec, "x") if sec.has("x") else None,
         # every element is a contact evaluated at every right-hand side: a real bearing has tens
         elements=sec.integer("elements", min=1, max=1000, why="rolling elements of one bearing"),
         contact_stiffness=sec.number("contact_stiffness", min=0, min_exclusive=True),
