@@ -1,0 +1,120 @@
+"""A live run recorded, then replayed into a fresh suite, gives the live analysis again.
+
+Live: recorder and mesh_analyzer up first, then gear_model driven at a constant speed by the
+test process; the recorder keeps /gear/state and the live /gear/analysis. Replay: the bag's
+/gear/state from the first sample of a live analysis window on (written to a second bag with
+our BagWriter, so the fresh analyzer's hops fall on the live windows), played by
+`gear-dynamics bag play` into a fresh mesh_analyzer. Every window analysed in both runs must
+agree to 1e-9 in every MeshAnalysis field computed from its samples, and in the verdict where
+both analyzers had seen the speed steady long enough to judge.
+"""
+import math
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from ros_processes import NodeProcess, node_env
+from suite_harness import Probe
+
+from gear_dynamics.io.bag import BagReader, BagWriter
+
+pytestmark = pytest.mark.slow
+T = 5e-5
+HOP = 0.2
+# every field that is a function of the window's samples; the verdict also depends on how long the
+# speed has been steady (the analyzer's history: a live window after a gap says "settling"), so it
+# is compared where both analyzers had settled
+SCALARS = ("window_duration", "sample_count", "dte_mean", "dte_rms", "dte_peak_to_peak", "mesh_force_mean",
+           "mesh_force_rms", "mesh_force_max", "pinion_speed_mean", "mesh_frequency",
+           "largest_lyapunov_exponent", "zero_one_test_k", "poincare_period", "contact_regime",
+           "separated_fraction", "back_side_fraction")
+
+
+def _ns(stamp):
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def _same(a, b, rel=1e-9):
+    if isinstance(a, float) and (math.isnan(a) or math.isnan(b)):
+        return math.isnan(a) and math.isnan(b)
+    return a == b or abs(a - b) <= rel * max(abs(a), abs(b))
+
+
+def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
+    bag = tmp_path / "live"
+    recorder = NodeProcess("recorder", params={"output": str(bag), "topics": "/gear/state /gear/analysis"})
+    analyzer = NodeProcess("mesh_analyzer", params={"hop": HOP, "window": 0.5, "chaos_indicators_always": True})
+    probe = Probe(ros_context)
+    try:
+        recorder.wait_ready(60)
+        analyzer.wait_ready(60)
+        model = NodeProcess("gear_model", params={"model": "amt_two_speed", "drive_mode": "speed",
+                                                   "damping_mesh": "", "sample_period": T})
+        model.wait_ready(120)
+        probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
+
+        def feed():
+            for _ in range(500):
+                probe.drive(280.0, 0.0, 5.0)
+                time.sleep(0.01)
+        feeder = threading.Thread(target=feed)
+        feeder.start()
+        feeder.join()
+        assert model.stop() == 0, model.log()
+        time.sleep(1.0)
+    finally:
+        analyzer.stop()
+        recorder.stop()
+        probe.close()
+    reader = BagReader(bag)
+    live = [(m, a) for m, a in reader.decoded(["/gear/analysis"])]
+    assert len(live) >= 10, f"only {len(live)} live analyses recorded"
+    first_state = next(a for m, a in reader.decoded(["/gear/state"]))
+    t0_ns = _ns(first_state.header.stamp) - round(first_state.first_sample_index * T * 1e9)
+    # the live windows of mesh "first" start at index i0 + k*hop: replay from such an index
+    w0 = min(_ns(a.header.stamp) for _, a in live if a.mesh_name == "first")
+    i0 = round((w0 - t0_ns) * 1e-9 / T)
+    hop_n = round(HOP / T)
+    decoded_states = list(reader.decoded(["/gear/state"]))
+    start_index = min(s.first_sample_index for _, s in decoded_states
+                      if s.first_sample_index >= i0 and (s.first_sample_index - i0) % hop_n == 0)
+    trimmed = tmp_path / "trimmed"
+    info = reader.topics()["/gear/state"]
+    with BagWriter(trimmed) as out:
+        out.add_topic("/gear/state", info.type, qos=info.offered_qos_profiles or None)
+        for (m, s) in decoded_states:
+            if s.first_sample_index >= start_index:
+                out.write("/gear/state", m.data, m.log_time, m.publish_time)
+    fresh = NodeProcess("mesh_analyzer", params={"hop": HOP, "window": 0.5, "chaos_indicators_always": True})
+    probe = Probe(ros_context, name="probe_replay")
+    try:
+        fresh.wait_ready(60)
+        play = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(trimmed),
+                               "--wait-for-subscribers", "20"], capture_output=True, text=True,
+                              env=node_env(), timeout=180)
+        assert play.returncode == 0, play.stdout + play.stderr
+        time.sleep(2.0)
+    finally:
+        fresh.stop()
+        with probe.lock:
+            replayed = list(probe.analyses)
+        probe.close()
+    live_by_key = {(a.mesh_name, _ns(a.header.stamp)): a for _, a in live}
+    matched = settled = 0
+    for r in replayed:
+        a = live_by_key.get((r.mesh_name, _ns(r.header.stamp)))
+        if a is None:
+            continue
+        matched += 1
+        for f in SCALARS:
+            assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f))
+        for f in ("dominant_orders", "dominant_frequencies", "dominant_amplitudes"):
+            assert len(getattr(a, f)) == len(getattr(r, f)) and all(
+                _same(x, y) for x, y in zip(getattr(a, f), getattr(r, f))), f
+        if "settling" not in a.verdict_reason and "settling" not in r.verdict_reason:
+            settled += 1
+            assert (a.verdict, a.verdict_reason) == (r.verdict, r.verdict_reason)
+    assert settled >= 1, "no window where both analyzers had settled"
+    assert matched >= 8, f"{matched} windows in common of {len(replayed)} replayed, {len(live)} live"
