@@ -17,6 +17,8 @@ nodes:
     params_file: delay_controller.yaml
   - executable: live_view
     params_file: live_view.yaml
+    params: {port: 8765}
+    wait: "log:serving on ws://"
     enabled: false              # the operator's Foxglove view (docs/live_view.md): set true to watch
   - executable: gear_model
     params_file: gear_model.yaml
