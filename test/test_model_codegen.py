@@ -354,3 +354,19 @@ def test_tanh_fast_path():
     x = np.concatenate([np.linspace(-30, 30, 60001), [1e300, -1e300]])
     r = both(x)
     assert np.array_equal(r[:, 0], r[:, 1])
+
+
+@pytest.mark.parametrize("x0", [1.0, -1.0, 1.0 + 2.0**-52, -1.0 - 2.0**-52])
+def test_contact_flag_at_exactly_plus_minus_b(x0):
+    """At DTE = +-b exactly the flanks are just not touching (backlash: strict > and <), one ulp past
+    they are; both kernels say so at the first sample, which is the initial state itself."""
+    model = load_model("gear_pair")            # half backlash b = 1 (dimensionless)
+    assert model.spec.meshes[0].lines[0].backlash_half == 1.0
+    y0 = model.initial_state()
+    y0[0], y0[1] = x0, 0.0
+    flags = {}
+    for kernel in ("generic", "generated"):
+        sim = Simulator(model, RK4(2 * math.pi / 128), kernel=kernel)
+        flags[kernel] = sim.advance(sim.initial_state(y0=y0), 2 * math.pi / 128).lines[0, 0, 3]
+    expected = 0.0 if abs(x0) == 1.0 else math.copysign(1.0, x0)
+    assert flags["generic"] == flags["generated"] == expected
