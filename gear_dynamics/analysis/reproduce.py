@@ -471,16 +471,90 @@ optimum inside 0-0.5 needs an effect beyond first order or the paper's printed W
 side; `multiscale.paper_form` keeps that form for comparison) and its stability inequality's
 12 rho2 a^2 where the Jacobian gives 9 rho2 a^2.
 """)
-    rep.add("Not reproduced", """
-- Table 2 (stable and unstable omega_e intervals of both pairs) and the damping study (zeta_1 0.03 ->
-  0.13 taking chaos to periodic): these need sweeps of the 30-DOF `ev_two_stage` model over omega_e with
-  the chaos indicators at every point (`gear-dynamics sweep ev_two_stage --parameter
-  drives[motor].value ...`); not run for this document for lack of time on the shared machine. The
-  model's own document (docs/models/ev_two_stage.md) has a measured sweep against table 2.
-- Everything chaotic in that table depends on the machine (last-bit differences grow): what would
-  be compared is the sign of the largest exponent, the 0-1 K, the period and the contact regime per band.
-""")
+    _ev_table2(rep, data, source, out, client, progress, quick)
     return rep
+
+
+EV_TABLE2_STAGE1 = {"stable": [(0.20, 0.23), (0.26, 0.32), (0.48, 0.52)], "unstable": [(0.23, 0.25), (0.32, 0.48)]}
+
+
+def _ev_table2(rep, data, source, out, client, progress, quick):
+    """Table 2 (first pair) and the damping study with the 30-DOF model, speed prescribed."""
+    from gear_dynamics.analysis.sweep import VERDICTS, plot_bifurcation
+    w_ref, v_ref = 0.26, 0.013               # the model file's rigid-rolling rotor speed is for w = 0.26
+    step = 0.04 if quick else 0.02
+    ws = np.round(np.arange(0.20, 0.52 + 1e-9, step), 4)
+    speed = (("drives[motor].mode", "speed"),)
+    st = SweepSettings("drives[motor].value", tuple(float(w) * v_ref / w_ref for w in ws), "both", True, 300, 100,
+                       384, mesh="stage1", overrides=speed)
+    res = run_sweep(data, source, st, client=client, progress=progress)
+    plot_bifurcation(res, out / "ev_two_stage_table2.png", xscale=w_ref / v_ref, xlabel="w_e (stage-1 mesh)",
+                     title="ev_two_stage: stage-1 DTE over w_e, up and down (speed prescribed)")
+    rep.figures.append("ev_two_stage_table2.png")
+
+    def paper(w):
+        for kind, spans in EV_TABLE2_STAGE1.items():
+            if any(a <= w <= b for a, b in spans):
+                return kind
+        return "-"
+    rows = []
+    for sign in (1, -1):
+        for p in sorted(res.direction(sign), key=lambda q: q.value):
+            rows.append((sign, round(p.value * w_ref / v_ref, 4), p))
+    up = {w: p for s_, w, p in rows if s_ > 0}
+    down = {w: p for s_, w, p in rows if s_ < 0}
+    lines = []
+    agree = agree_one = 0
+    for w in ws:
+        w = round(float(w), 4)
+        pu, pd = up[w], down[w]
+        ours = VERDICTS[pu.verdict] if pu.verdict == pd.verdict else f"{VERDICTS[pu.verdict]} / {VERDICTS[pd.verdict]}"
+        ref = paper(w)
+        verdicts = (VERDICTS[pu.verdict], VERDICTS[pd.verdict])
+        agree += int(ref != "-" and verdicts[0] == verdicts[1] == ref)
+        agree_one += int(ref != "-" and ref in verdicts)
+        off = pu.contact_fraction[1] + pu.contact_fraction[2]
+        lines.append(f"| {w:.2f} | {ref} | {ours} | {pu.period} / {pd.period} | "
+                     f"{pu.zero_one_k:.2f} / {pd.zero_one_k:.2f} | {off:.2f} |")
+    # damping study: zeta_1 0.03 -> 0.13 at a w the paper calls chaotic
+    w_d = 0.34
+    zrows = []
+    for z in (0.03, 0.13):
+        sz = SweepSettings("drives[motor].value", (w_d * v_ref / w_ref,), "forward", False, 300, 100, 384,
+                           mesh="stage1", overrides=speed + (("meshes[stage1].damping.coefficient", 2 * z),))
+        p = run_sweep(data, source, sz, client=client, progress=progress).points[0]
+        zrows.append(f"| {z:g} | {VERDICTS[p.verdict]} | {p.period} | {p.zero_one_k:.2f} | {p.reason} |")
+    rep.numbers["table2_agreement"] = [agree, sum(1 for w in ws if paper(round(float(w), 4)) != "-")]
+    rep.add("Table 2, first pair, and the damping study (30-DOF model)", f"""
+`ev_two_stage` with the motor speed prescribed at w_e / 0.26 times the model file's rigid-rolling speed
+(the file's initial speeds scaled with it), w_e = {ws[0]:.2f}-{ws[-1]:.2f} every {step:g}, 384 RK4 steps per
+stage-1 mesh period (the model's solver setting), 300 periods of transient and 100 recorded, state
+carried up and down; verdict, Poincare period (in stage-1 mesh cycles; the stage-2 mesh runs at w/3, so a
+regular response is period 3), 0-1 K (up / down) and the fraction of time the stage-1 teeth leave the
+drive flank. A prescribed rotor speed is a choice (the paper's rotor is torque-driven; the model
+file's drive is a torque): it removes the rotor's torsional freedom.
+
+| w_e | table 2 | ours (up / down) | period | 0-1 K | off the drive flank |
+|---|---|---|---|---|---|
+{chr(10).join(lines)}
+
+Where the paper classifies the point ({rep.numbers['table2_agreement'][1]} points): both directions agree
+with table 2 at {agree}, at least one direction at {agree_one}.
+
+![table 2](ev_two_stage_table2.png)
+
+Damping study at w_e = {w_d} (inside the paper's unstable 0.32-0.48): stage-1 damping ratio zeta_1
+set through the line coefficient 2 zeta_1 (paper: 0.03 -> 0.13 takes the chaotic response to periodic):
+
+| zeta_1 | verdict | period | 0-1 K | reason |
+|---|---|---|---|---|
+{chr(10).join(zrows)}
+
+Which of these are robust: the verdicts and periods of periodic points, and the contact fractions;
+the chaotic points' Poincare clouds, K values near 0.5 and the exact interval edges depend on the
+machine (a table-2 row rerun elsewhere gave other spreads) and on the sweep's step.
+The second pair's intervals (0.40-1.08) are not swept here.
+""")
 
 
 # -- AMT two-speed --------------------------------------------------------------------------------------------
