@@ -2,7 +2,9 @@
 
 SIGINT and SIGTERM (rclpy's default signal handlers) end the spin; the node's
 ``close()`` (if any) then runs, so files are closed and buses released. A bad
-parameter (ConfigError) prints one line and exits 2, as the CLI does.
+parameter (ConfigError) prints one line and exits 2, as the CLI does. ``--help`` (before
+any ``--ros-args``) prints the node's usage, its description and every parameter with its
+default, unit and range, and exits 0 without starting ROS.
 """
 from __future__ import annotations
 
@@ -11,12 +13,32 @@ import sys
 EXIT_CONFIG = 2
 
 
+def node_help(factory) -> str:
+    """Usage text of the node that ``factory`` builds: its module docstring and PARAMS table."""
+    module = sys.modules[factory.__module__]
+    spec = getattr(module, "__spec__", None)         # run as `python -m ...` the module is __main__
+    name = (spec.name if spec is not None else module.__name__).rsplit(".", 1)[-1]
+    lines = [f"usage: ros2 run gear_dynamics {name} [--ros-args [-p NAME:=VALUE ...] "
+             f"[--params-file config/{name}.yaml]]", "", (module.__doc__ or "").strip(), "", "parameters:"]
+    for p in getattr(module, "PARAMS", []):
+        unit = f" {p.unit}" if p.unit else ""
+        bounds = f"; {p.expectation()}" if (p.low is not None or p.high is not None or p.choices) else ""
+        lines.append(f"  {p.name} (default {p.default!r}{unit}{bounds}): {p.description}")
+    return "\n".join(lines)
+
+
 def run_node(factory, args=None, executor_threads: int = 1) -> int:
+    argv = list(sys.argv if args is None else args)
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "--help" in own or "-h" in own:
+        print(node_help(factory))
+        return 0
+
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 
     from gear_dynamics.errors import ConfigError
-    rclpy.init(args=args if args is not None else sys.argv)
+    rclpy.init(args=argv)
     node = None
     try:
         try:
