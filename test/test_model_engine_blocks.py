@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-
 from model_builders import oscillator
 
 from gear_dynamics.io.models import load_model_spec
@@ -111,7 +110,8 @@ def test_a_state_carried_into_a_finer_rk4_step_continues_smoothly():
     scale = np.max(np.abs(ref_dte))
     assert np.max(np.abs(dte - ref_dte)) < 1e-6 * scale
     n = model.n_dof
-    np.testing.assert_allclose(s2.y[:2 * n], ref_state.y[:2 * n], rtol=1e-7, atol=1e-9 * np.max(np.abs(ref_state.y[:2 * n])))
+    np.testing.assert_allclose(s2.y[:2 * n], ref_state.y[:2 * n], rtol=1e-7,
+                               atol=1e-9 * np.max(np.abs(ref_state.y[:2 * n])))
 
 
 def test_delay_history_survives_a_step_change():

@@ -20,6 +20,7 @@ def _stamp(msg, t):
 
 def _bag(path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
     from gear_dynamics_msgs.msg import DampingCommand, MeshAnalysis, MeshStateBlock
     with BagWriter(path) as bag:
         for topic, typ in (("/gear/analysis", "MeshAnalysis"), ("/gear/damping_cmd", "DampingCommand"),
@@ -27,7 +28,7 @@ def _bag(path):
             bag.add_topic(topic, f"gear_dynamics_msgs/msg/{typ}")
         bag.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
         # the state stream: 3 blocks of 4 samples, the third after a gap
-        for k, first in enumerate((0, 4, 12)):
+        for first in (0, 4, 12):
             st = MeshStateBlock(sample_period=0.01, first_sample_index=first, mesh_name="first", dte=[0.0] * 4)
             ns = _stamp(st, first * 0.01)
             bag.write("/gear/state", serialize_message(st), ns)

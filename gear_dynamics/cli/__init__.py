@@ -37,7 +37,9 @@ COMMANDS = [
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gear-dynamics", description="Nonlinear gear-transmission dynamics for test rigs: engine, ROS 2 suite, bags, analysis.",
+    p = argparse.ArgumentParser(prog="gear-dynamics",
+                                description="Nonlinear gear-transmission dynamics for test rigs: "
+                                            "engine, ROS 2 suite, bags, analysis.",
                                 epilog="exit codes: 0 ok, 2 bad input, 3 integration diverged")
     sub = p.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
