@@ -9,16 +9,17 @@ delayed feedback with limits, actuators on lines and DOFs) go through both kerne
 RK4 and with Dormand-Prince (event location on), and every recorded state, line output
 and feedback output must agree.
 
-Mutation check (run by hand on codegen.py, never committed), each one caught by this file:
-  * ``Q{d} -= ... * F`` -> ``+=`` in the line forces: every model with a mesh fails;
-  * the sin product dropped from the stiffness series (``a`` instead of ``a + b``): amt_two_speed
-    and random models with phased harmonics fail;
-  * the angle-addition recurrence ``c_j = c_{j-1} c_1 - s_{j-1} s_1`` with ``+``: random models
-    with orders >= 2 fail;
-  * the bearing element rotation left out (``if el > 0`` branch dropped): ev_two_stage and the
-    random bearing models fail;
-  * the road-load tanh threshold 22 -> 2 in codegen_intrinsics: test_tanh_fast_path fails;
-  * ``p_d += cl * xd * xd`` dropped: the energy state E_damped differs, every model fails.
+Mutation check of the generator (a script that rewrites the generated rhs text before it
+compiles, each mutation in its own cache directory; never committed), RK4 over 50 steps of
+gear_pair, amt_two_speed, ev_two_stage and the random models against the generic kernel:
+  * line forces ``Q -= a F`` -> ``+=``: caught (gear_pair, amt_two_speed);
+  * the sin product dropped from the stiffness series: caught (ev_two_stage, random model 0);
+  * the angle-addition recurrence ``c_j = c_{j-1} c_1 - s_{j-1} s_1`` with ``+``: caught
+    (ev_two_stage, random model 0);
+  * the bearing element rotation never applied: caught (ev_two_stage, random model 0);
+  * the damping power ``p_d += c xd xd`` dropped: caught (gear_pair, amt_two_speed);
+  * the contact test ``x > b`` -> ``x >= b``: a trajectory never sits on DTE = b exactly, so
+    only test_contact_flag_at_exactly_plus_minus_b below sees it.
 """
 from __future__ import annotations
 
@@ -293,7 +294,8 @@ def test_generated_source_is_readable_python():
     assert "# -- mesh second: phase" in src
     assert "road_load: road load" in src and "idler_drag: road load" in src
     assert "# on gear4.theta" in src
-    assert "for " not in src.split("def rhs", 1)[1].split("def state_ok", 1)[0]   # no loops left (no bearings)
+    body = src.split("def rhs", 1)[1].split("def state_ok", 1)[0]
+    assert not [ln for ln in body.splitlines() if ln.lstrip().startswith(("for ", "while "))]   # no loops left
     ev = generate_source(load_model("ev_two_stage"))
     assert "# -- bearing rotor_bearing: 9 elements" in ev
 
