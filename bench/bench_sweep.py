@@ -42,8 +42,10 @@ def _autogroup() -> str:
 
 
 def _warm(data, source, settings):
-    run_sweep(data, source, SweepSettings(settings.parameter, settings.values[:1], "forward", False, 2, 2,
-                                          settings.steps_per_period, overrides=settings.overrides))
+    # one full point: kernels and every indicator's first-call costs paid before timing
+    run_sweep(data, source, SweepSettings(settings.parameter, settings.values[:1], "forward", False, 2,
+                                          settings.record_periods, settings.steps_per_period,
+                                          overrides=settings.overrides))
     return os.getpid()
 
 
