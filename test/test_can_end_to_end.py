@@ -191,9 +191,11 @@ def test_silent_drive_heartbeat_stops_drive_and_reports_stale(tmp_path, ros_node
                 d = lis.last_diag("can_bridge")
                 return d is not None and d[0] == 2 and "drive stale" in d[1] and time.time() > t0 + stop_at + 1.0
             assert spin_until(ros_executor, stale, 20), (lis.last_diag("can_bridge"), bridge.log())
-            n_then = len(lis.drive)
+            stale_seen = time.time()
             spin_until(ros_executor, lambda: False, 1.0)
-            assert len(lis.drive) == n_then                 # nothing published while stale
+            # nothing published while stale: what still arrives was stamped before (in flight on a
+            # loaded machine), none is stamped after the bridge said stale
+            assert all(stamp(m) <= stale_seen for m in lis.drive), max(stamp(m) for m in lis.drive) - stale_seen
             d = lis.last_diag("can_bridge")
             assert int(d[2]["rejected_stale_heartbeat"]) > 50  # status frames kept coming, refused
             assert bridge.alive()

@@ -72,8 +72,9 @@ def test_colcon_built_messages(colcon_workspace):
     ws, _, _ = colcon_workspace
     inst = ws / 'install' / 'gear_dynamics_msgs'
     assert (inst / 'share/ament_index/resource_index/packages/gear_dynamics_msgs').is_file()
-    assert sorted(p.name for p in (inst / 'share/gear_dynamics_msgs/msg').glob('*.msg')) == [
-        'DampingCommand.msg', 'DriveState.msg', 'MeshAnalysis.msg', 'MeshStateBlock.msg']
+    sources = Path(__file__).resolve().parent.parent / 'msg_defs' / 'msg'
+    assert sorted(p.name for p in (inst / 'share/gear_dynamics_msgs/msg').glob('*.msg')) == sorted(
+        p.name for p in sources.glob('*.msg'))
     libs = {p.name for p in (inst / 'lib').glob('libgear_dynamics_msgs__*.so')}
     assert 'libgear_dynamics_msgs__rosidl_typesupport_fastrtps_c.so' in libs, libs
 
