@@ -36,10 +36,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from gear_dynamics.io.config_loader import load_yaml                     # noqa: E402
-from gear_dynamics.io.models import load_model                           # noqa: E402
+from gear_dynamics.io.config_loader import load_yaml  # noqa: E402
+from gear_dynamics.io.models import load_model  # noqa: E402
 from gear_dynamics.model import RK4, DormandPrince, Simulator, compile_model, parse_model  # noqa: E402
-from gear_dynamics.model.timing import step_for_mesh                     # noqa: E402
+from gear_dynamics.model.timing import step_for_mesh  # noqa: E402
 
 MODELS = REPO / "config" / "models"
 SMOOTH_FREQUENCY = 1.4   # gear_pair stays in contact here (docs/models/gear_pair.md)
@@ -367,7 +367,7 @@ def section_realtime():
         state = sim.initial_state(y0)
         sim.advance(state, block, drive)                    # warm-up (compile / cache load excluded)
 
-        def loop(n_blocks=25):
+        def loop(n_blocks=25, sim=sim, state=state, block=block):    # bound now: called in this iteration
             for _ in range(n_blocks):
                 sim.advance(state, block, drive)
             return n_blocks * block
@@ -457,7 +457,8 @@ def main():
     ok3 = section_realtime()
     print("\n== summary")
     for label, ok in (("speed-up vs solve_ivp >= 200x (gear_pair default point, impacting)", ok2),
-                      (f"speed-up vs solve_ivp >= 200x (gear_pair at w = {SMOOTH_FREQUENCY:g}, in contact)", ok2_smooth),
+                      (f"speed-up vs solve_ivp >= 200x (gear_pair at w = {SMOOTH_FREQUENCY:g}, in contact)",
+                       ok2_smooth),
                       ("amt_two_speed real time >= 2x at 12,000 rpm", ok3)):
         print(f"{label}: {'skipped' if ok is None else ('met' if ok else 'NOT MET')}")
 

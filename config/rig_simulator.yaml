@@ -53,6 +53,8 @@ rig_simulator:
     measured_model: amt_two_speed
     # drive of that model that follows the motor speed
     measured_drive: motor
+    # DOF of that model the brake torque acts on ('' = none)
+    measured_brake_dof: gear4.theta
     # mesh stiffness of the 'real' rig = model x (1 + this)
     stiffness_error: 0.05
     # mesh damping of the 'real' rig = model x (1 + this)

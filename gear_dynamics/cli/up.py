@@ -76,6 +76,12 @@ def _validate_against_rig(bag: Path, profile, out: Path) -> int:
     if model is None:
         from gear_dynamics.nodes.gear_model import PARAMS
         model = next(p.default for p in PARAMS if p.name == "model")
+    # compare the hold: leave out the rig's run-up (and 2 s to settle) when the profile says how long it is
+    rig = next((n.params for n in profile.nodes if n.executable == "rig_simulator"), {})
+    discard = 0.5
+    if rig.get("profile") == "run_up":
+        discard = float(rig.get("start_hold_s", 0.0)) + float(rig.get("ramp_s", 0.0)) + 2.0
     from gear_dynamics.cli import main as cli_main
-    print(f"[up] model versus rig: gear-dynamics validate-bag {bag} --model {model} --report {out}", flush=True)
-    return cli_main(["validate-bag", str(bag), "--model", str(model), "--report", str(out)])
+    args = ["validate-bag", str(bag), "--model", str(model), "--report", str(out), "--discard", f"{discard:g}"]
+    print("[up] model versus rig: gear-dynamics " + " ".join(args[1:]), flush=True)
+    return cli_main(args)

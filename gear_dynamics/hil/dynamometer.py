@@ -125,7 +125,8 @@ class MeasuredStream:
 
     def __init__(self, model_name: str, profile: DriveProfile, motor_tau: float, *, drive: str = "motor",
                  stiffness_error: float = 0.05, damping_error: float = 0.1, noise_dte: float = 1e-7,
-                 seed: int = 1, block_s: float = 0.02, steps_per_mesh_period: int = 64, decimation: int = 4):
+                 seed: int = 1, block_s: float = 0.02, steps_per_mesh_period: int = 64, decimation: int = 4,
+                 brake_dof: str = "", brake_c0: float = 0.0, brake_c1: float = 0.0):
         from gear_dynamics.io.config_loader import load_yaml
         from gear_dynamics.io.models import resolve_model_path
         from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
@@ -142,7 +143,14 @@ class MeasuredStream:
         self.motor = FirstOrderMotor(profile, motor_tau)
         w0 = self.motor.speed(0.0)
         spec = spec.with_drive(drive, "speed", w0)
-        self.model = compile_model(spec)
+        # the brake loads the "real" gearbox as it loads the model (gear_model's brake_dof)
+        if brake_dof and brake_dof not in spec.dof_names:
+            raise ConfigError("node rig_simulator", "parameter measured_brake_dof", brake_dof,
+                              f"a DOF of {spec.name} ('' for none)")
+        from gear_dynamics.model.compiled import Actuator
+        self.model = compile_model(spec, actuators=[Actuator("brake", dof=brake_dof)] if brake_dof else [])
+        self.profile = profile
+        self.brake_c = (float(brake_c0), float(brake_c1)) if brake_dof else None
         w_top = float(np.max(np.abs(profile.speed)))
         dt = float(dt_file)
         if w_top > 0:
@@ -180,7 +188,13 @@ class MeasuredStream:
             self.state.t = ta
         wa = self.motor.speed(ta)
         wb = self.motor.speed(tb)
-        block = self.sim.advance(self.state, self.block_s, drive={self.drive: (wa, wb)})
+        actuation = {}
+        if self.brake_c is not None:    # the brake torque against forward rotation, ramped per sample
+            ba = brake_torque(self.profile.at(ta).brake_torque, wa, *self.brake_c)
+            bb = brake_torque(self.profile.at(tb).brake_torque, wb, *self.brake_c)
+            n = self.samples_per_block
+            actuation["brake"] = -(ba + (bb - ba) * (np.arange(n) + 0.5) / n)
+        block = self.sim.advance(self.state, self.block_s, drive={self.drive: (wa, wb)}, actuation=actuation)
         out = {}
         for name in self.meshes:
             ms = block.mesh(name)

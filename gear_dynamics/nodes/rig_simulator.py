@@ -87,6 +87,7 @@ PARAMS = [
     Param("publish_measured", True, "publish the perturbed model's DTE on /rig/measured"),
     Param("measured_model", "amt_two_speed", "model (name or path) of the measured DTE"),
     Param("measured_drive", "motor", "drive of that model that follows the motor speed"),
+    Param("measured_brake_dof", "gear4.theta", "DOF of that model the brake torque acts on ('' = none)"),
     Param("stiffness_error", 0.05, "mesh stiffness of the 'real' rig = model x (1 + this)", "", low=-0.9, high=10.0),
     Param("damping_error", 0.1, "mesh damping of the 'real' rig = model x (1 + this)", "", low=-0.9, high=10.0),
     Param("noise_dte", 1e-7, "standard deviation of the DTE sensor noise", "m", low=0.0, high=1.0),
@@ -261,7 +262,8 @@ class RigSimulator(Node):
                                   damping_error=p["damping_error"], noise_dte=p["noise_dte"],
                                   seed=p["noise_seed"], block_s=p["measured_block_s"],
                                   steps_per_mesh_period=p["steps_per_mesh_period"],
-                                  decimation=p["measured_decimation"]))
+                                  decimation=p["measured_decimation"], brake_dof=p["measured_brake_dof"],
+                                  brake_c0=p["brake_c0"], brake_c1=p["brake_c1"]))
         try:
             # built here too (the worker builds its own): a bad model is refused before anything starts
             return MeasuredStream(*self._stream_args[0], **self._stream_args[1])
