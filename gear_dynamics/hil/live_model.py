@@ -291,17 +291,17 @@ class LiveModel:
 
 
 def replay(cfg: LiveModelConfig, drive_input: DriveInput, t0: float, n_blocks: int, commands=()):
-    """Run ``n_blocks`` offline from recorded drive samples (already offered to ``drive_input``)
-    and recorded damping commands ``[(first_sample_index, values, enabled), ...]`` (each given
-    to the schedule before the block it was received in: pass (block number, index, values,
-    enabled) to control that; plain triples are all given up front). Returns the BlockResults.
+    """Run ``n_blocks`` offline as the live node did: drive samples already offered to
+    ``drive_input``; damping ``commands`` as ``(first_sample_index, values, enabled)`` (all
+    scheduled before block 0) or ``(block, first_sample_index, values, enabled)`` (scheduled just
+    before that block is computed, as the node received it). Returns the BlockResults.
     """
     lm = LiveModel(cfg, drive_input, t0=t0)
     pending = sorted(((c[0], c[1:]) if len(c) == 4 else (-1, c) for c in commands), key=lambda x: x[0])
     out = []
     j = 0
     for b in range(n_blocks):
-        while j < len(pending) and pending[j][0] < b:
+        while j < len(pending) and pending[j][0] <= b:
             idx, vals, en = pending[j][1]
             lm.commands.add(idx, vals, en)
             j += 1
