@@ -149,7 +149,12 @@ def test_ctrl_c_stops_every_node_cleanly(tmp_path):
         lines.append(line)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=120)
+    try:
+        out, _ = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise AssertionError("the launcher did not stop within 120 s of SIGINT:\n" + "".join(lines) + out) from None
     out = "".join(lines) + out
     assert proc.returncode == 0, out
     assert "interrupted: stopping" in out and "all nodes stopped cleanly" in out

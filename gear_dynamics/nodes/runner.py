@@ -53,6 +53,11 @@ def run_node(factory, args=None, executor_threads: int = 1) -> int:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        except Exception:
+            # SIGINT/SIGTERM shut the context down while a callback was publishing ("publisher's
+            # context is invalid"): that is the stop we were asked for, not a fault
+            if rclpy.ok():
+                raise
         return 0
     finally:
         if node is not None:

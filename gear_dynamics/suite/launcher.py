@@ -95,6 +95,7 @@ class Launcher:
             self._context = rclpy.Context()
             rclpy.init(context=self._context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
             self._node = rclpy.create_node("gear_dynamics_launcher", context=self._context)
+            _stop_on_signals()       # Ctrl-C and SIGTERM stay the launcher's, whatever rclpy installed
         return self._node
 
     def _in_graph(self, name: str) -> bool:
@@ -250,13 +251,21 @@ def _brief(result) -> str:
     return ", ".join(f"{k}={getattr(result, k)!r}" for k in fields())
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _stop_on_signals() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the launcher: it then stops every node."""
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+
+
 def launch(profile: LaunchProfile, run_dir: Path, duration: float, grace: float = 10.0, say=None) -> int:
     """Start, run for ``duration`` s (0: until Ctrl-C/SIGTERM), stop; the launcher's exit code."""
     launcher = Launcher(profile, run_dir, grace=grace, say=say)
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-    old = signal.signal(signal.SIGTERM, on_term)
+    old = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    _stop_on_signals()
     try:
         try:
             launcher.start()
@@ -269,4 +278,5 @@ def launch(profile: LaunchProfile, run_dir: Path, duration: float, grace: float 
             return 1
         return launcher.stop()
     finally:
-        signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old[0])
+        signal.signal(signal.SIGTERM, old[1])
