@@ -83,5 +83,5 @@ def _validate_against_rig(bag: Path, profile, out: Path) -> int:
         discard = float(rig.get("start_hold_s", 0.0)) + float(rig.get("ramp_s", 0.0)) + 2.0
     from gear_dynamics.cli import main as cli_main
     args = ["validate-bag", str(bag), "--model", str(model), "--report", str(out), "--discard", f"{discard:g}"]
-    print("[up] model versus rig: gear-dynamics " + " ".join(args[1:]), flush=True)
+    print("[up] model versus rig: gear-dynamics " + " ".join(args), flush=True)
     return cli_main(args)
