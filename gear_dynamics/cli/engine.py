@@ -208,7 +208,7 @@ def _simulate(args) -> int:
     _check_run_size(sim, record, transient, args.max_steps, shown=(duration, discard))
     state = sim.initial_state()
     kin0 = float(kinetic_energy(model, state.y))
-    _notice_first_compile(solver.name, args.quiet)
+    _notice_first_compile(sim, solver.name, args.quiet)
     sim.advance(state.copy(), sample, drive)   # load the compiled kernels outside the timing
     wall = time.perf_counter()
     if transient > 0:
@@ -274,11 +274,13 @@ def _check_run_size(sim, record: float, transient: float, max_steps: int, shown=
                           f"(this one needs {n:.3g} at {per:.3g} per {what[:-1]}): shorten it or raise --max-steps")
 
 
-def _notice_first_compile(method: str, quiet: bool) -> None:
-    """Tell the user why the very first run pauses (numba compiles the kernels once, then caches)."""
-    from gear_dynamics.model.integrators import dopri_run, rk4_run
+def _notice_first_compile(sim, method: str, quiet: bool) -> None:
+    """Tell the user why the very first run pauses (numba compiles the kernels once, then caches):
+    the integrator of the kernel this Simulator runs (the generated one of this model's structure,
+    or the generic one)."""
     from gear_dynamics.model.jit import is_cached
-    if not quiet and not is_cached(rk4_run if method == "rk4" else dopri_run):
+    loops = sim._loops
+    if not quiet and not is_cached(loops.rk4_run if method == "rk4" else loops.dopri_run):
         print("compiling the integration kernels (first run only; cached afterwards, ~10-60 s) ...",
               file=sys.stderr, flush=True)
 
