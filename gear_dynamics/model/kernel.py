@@ -163,6 +163,22 @@ def line_deflection(M, l, y, mv, tv):
 
 
 @jit_kernel(inline="always")
+def apply_force(M, l, d, u, y, tv, Q, p_ext):
+    """Add the generalised force u along mesh line l (through its coefficients, positive along
+    +DTE) or, when l < 0, on DOF d; returns p_ext plus its power (feedback and actuation inputs)."""
+    n = M.dims[DIM_NDOF]
+    if l >= 0:
+        for tt in range(M.line_t0[l], M.line_t1[l]):
+            a = tv[tt, TV_A]
+            Q[M.term_dof[tt]] += a * u
+            p_ext += a * u * y[n + M.term_dof[tt]]
+    else:
+        Q[d] += u
+        p_ext += u * y[n + d]
+    return p_ext
+
+
+@jit_kernel(inline="always")
 def backlash(x, b):
     """Dead zone f_b(x) and the contact state (+1 drive flank, 0 separated, -1 back flank)."""
     if x > b:
@@ -358,14 +374,7 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
         fb_out[f, FBO_DISP] = ud
         fb_out[f, FBO_VEL] = uv
         fb_out[f, FBO_SAT] = sat
-        if l >= 0:
-            for tt in range(M.line_t0[l], M.line_t1[l]):
-                a = tv[tt, TV_A]
-                Q[M.term_dof[tt]] += a * u
-                p_ext += a * u * y[n + M.term_dof[tt]]
-        else:
-            Q[M.fb_dof[f]] += u
-            p_ext += u * y[n + M.fb_dof[f]]
+        p_ext = apply_force(M, l, M.fb_dof[f], u, y, tv, Q, p_ext)
 
     # actuation inputs (damping actuators, a brake): value k acts on [t0 + k dt, t0 + (k+1) dt)
     n_act_v = act.shape[1] - ACT_V0
@@ -378,16 +387,7 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
             kk = 0
         elif kk >= n_act_v:
             kk = n_act_v - 1
-        u = act[a_, ACT_V0 + kk]
-        l = M.act_line[a_]
-        if l >= 0:
-            for tt in range(M.line_t0[l], M.line_t1[l]):
-                a = tv[tt, TV_A]
-                Q[M.term_dof[tt]] += a * u
-                p_ext += a * u * y[n + M.term_dof[tt]]
-        else:
-            Q[M.act_dof[a_]] += u
-            p_ext += u * y[n + M.act_dof[a_]]
+        p_ext = apply_force(M, M.act_line[a_], M.act_dof[a_], act[a_, ACT_V0 + kk], y, tv, Q, p_ext)
 
     # accelerations; prescribed-speed DOFs follow their drive, the reaction does work
     for i in range(n):
