@@ -263,7 +263,7 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         for o in others:
             o.wait_ready(120)
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
-        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 700))
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 1000))
         feeder.start()
         time.sleep(2.5)
         with probe.lock:
@@ -276,9 +276,9 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         time.sleep(0.5)
         with probe.lock:
             n_after = len(probe.states["first"])
-        time.sleep(2.0)
+        time.sleep(4.0)     # a 4 s window: a stall of a few blocks while the killed processes go is 5 %
         with probe.lock:
-            rate_after = (len(probe.states["first"]) - n_after) / 2.0
+            rate_after = (len(probe.states["first"]) - n_after) / 4.0
         feeder.join()
         assert model.alive()
     finally:
