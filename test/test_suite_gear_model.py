@@ -288,5 +288,6 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
     with probe.lock:
         blocks = list(probe.states["first"])
     _contiguous(blocks)
-    # 50 blocks/s of stream: the rate after the kill is the rate before it
-    assert rate_after >= 0.8 * rate_before and rate_after >= 0.8 * (1.0 / BLOCK) * 0.8, (rate_before, rate_after)
+    # real time is 50 blocks/s of stream: after the kill the stream keeps it (the rate before the kill
+    # can be above it while the model catches up after its start, so it is shown, not compared)
+    assert rate_after >= 0.8 * (1.0 / BLOCK), (rate_before, rate_after)
