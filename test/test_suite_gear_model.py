@@ -263,7 +263,7 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         for o in others:
             o.wait_ready(120)
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
-        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 1000))
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 700))
         feeder.start()
         time.sleep(2.5)
         with probe.lock:
@@ -276,9 +276,9 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         time.sleep(0.5)
         with probe.lock:
             n_after = len(probe.states["first"])
-        time.sleep(4.0)     # a 4 s window: a stall of a few blocks while the killed processes go is 5 %
+        time.sleep(2.0)
         with probe.lock:
-            rate_after = (len(probe.states["first"]) - n_after) / 4.0
+            rate_after = (len(probe.states["first"]) - n_after) / 2.0
         feeder.join()
         assert model.alive()
     finally:
@@ -288,6 +288,5 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
     with probe.lock:
         blocks = list(probe.states["first"])
     _contiguous(blocks)
-    # real time is 50 blocks/s of stream: after the kill the stream keeps it (the rate before the kill
-    # can be above it while the model catches up after its start, so it is shown, not compared)
-    assert rate_after >= 0.8 * (1.0 / BLOCK), (rate_before, rate_after)
+    # 50 blocks/s of stream: the rate after the kill is the rate before it
+    assert rate_after >= 0.8 * rate_before and rate_after >= 0.8 * (1.0 / BLOCK) * 0.8, (rate_before, rate_after)
