@@ -193,6 +193,49 @@ def test_engine_errors_are_the_projects_own_types():
         spec.mesh("hypo")
 
 
+def test_simulator_and_compiled_model_refusals_are_the_projects_own_types():
+    """A bad request to the Simulator is a ModelError, an unknown name an UnknownNameError listing the
+    names the model has (both still the builtin: ValueError / KeyError)."""
+    from gear_dynamics.errors import ModelError, UnknownNameError
+    from gear_dynamics.model.compiled import Actuator
+    from gear_dynamics.model.linearize import linearize
+    dt = 0.01
+    model = oscillator(k=1.0)
+    with pytest.raises(ModelError, match="whole multiple of RK4.dt"):
+        Simulator(model, RK4(dt), sample_period=1.5 * dt)
+    with pytest.raises(ModelError, match="must be RK4 or DormandPrince"):
+        Simulator(model, "rk4")
+    with pytest.raises(ModelError, match="kernel = 'fast'"):
+        Simulator(model, RK4(dt), kernel="fast")
+    with pytest.raises(ModelError, match="explicit sample_period"):
+        Simulator(model, DormandPrince())
+    with pytest.raises(UnknownNameError) as info:
+        compile_model(model.spec, actuators=[Actuator("push", mesh="mseh")])
+    assert isinstance(info.value, KeyError)
+    assert str(info.value) == "actuator 'push': no mesh named 'mseh'; meshes: ['mesh']"
+    with pytest.raises(UnknownNameError, match=r"no DOF named 'b.y'; DOFs: \['b.x'\]"):
+        compile_model(model.spec, actuators=[Actuator("push", dof="b.y")])
+    with pytest.raises(ModelError, match="used twice"):
+        compile_model(model.spec, actuators=[Actuator("push", dof="b.x"), Actuator("push", mesh="mesh")])
+    with pytest.raises(ModelError, match="exactly one of mesh"):
+        Actuator("push")
+    with pytest.raises(UnknownNameError, match=r"no mesh named 'mseh'; meshes: \['mesh'\]"):
+        model.line_index("mseh")
+    with pytest.raises(UnknownNameError, match=r"has no line 'lin'; lines: \['line'\]"):
+        model.line_index("mesh", "lin")
+    with pytest.raises(UnknownNameError, match=r"no mesh named 'mseh'; meshes: \['mesh'\]"):
+        linearize(model).line_vector("mseh")
+    sim = Simulator(model, RK4(dt), sample_period=dt, kernel="generic")
+    state = sim.initial_state()
+    with pytest.raises(UnknownNameError, match="no actuator named 'push'"):
+        sim.advance(state, dt, actuation={"push": 1.0})
+    with pytest.raises(UnknownNameError, match=r"no drive named 'motor'; drives: \[\]"):
+        sim.advance(state, dt, drive={"motor": 1.0})
+    with pytest.raises(ModelError, match="whole multiple of the sample period"):
+        sim.advance(state, 1.5 * dt)
+    with pytest.raises(ModelError, match="expected 'conventional' or 'keep'"):
+        sim.initial_state(integral_dte="both")
+
 def test_a_huge_value_is_rendered_in_bounded_time_and_length():
     """repr() of a 9^12-leaf shared structure would never finish; the message shows its first items."""
     import time

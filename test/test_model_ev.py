@@ -430,10 +430,27 @@ def test_linearised_model_has_one_rigid_mode_and_damped_vibration_modes(ev):
 
 
 # --------------------------------------------------------------------------- bearings
+_IDLE_DELAYS_REMOVED: dict = {}
+
+
+def _without_idle_delays(model):
+    """``model`` with the delays of its disabled feedback terms set to 0: the same forces (a disabled
+    term adds nothing) and the same generated kernel, without the delay history a 1e-7 step would need
+    for them (ev_two_stage's T/9: 0.4 GiB, beyond solvers.MAX_HISTORY_BYTES, which a Simulator refuses)."""
+    if all(fb.enabled or not (fb.displacement_delay or fb.velocity_delay) for fb in model.spec.feedback):
+        return model
+    if id(model) not in _IDLE_DELAYS_REMOVED:
+        feedback = tuple(fb if fb.enabled else dataclasses.replace(fb, displacement_delay=0.0, velocity_delay=0.0)
+                         for fb in model.spec.feedback)
+        idle = compile_model(dataclasses.replace(model.spec, feedback=feedback), actuators=model.actuators)
+        _IDLE_DELAYS_REMOVED[id(model)] = (model, idle)        # the model kept: its id stays its own
+    return _IDLE_DELAYS_REMOVED[id(model)][1]
+
+
 def _generalised_forces(model, y, dt=1e-7):
     """Q(y) of a model in state y, through the public block API: over one RK4 step of dt the
     velocity changes by Q/m dt up to O(dt^2) (relative 1e-13 here for speeds of order 1e-6)."""
-    sim = Simulator(model, RK4(dt=dt), sample_period=dt)
+    sim = Simulator(_without_idle_delays(model), RK4(dt=dt), sample_period=dt)
     st = sim.initial_state(y)
     sim.advance(st, dt)
     n = model.n_dof

@@ -149,3 +149,40 @@ def test_the_delay_history_bound_matches_what_the_simulator_allocates():
     ok = model({"dt": 0.01}, feedback=[{"name": "fb", "mesh": "mesh", "displacement_gain": 0.1,
                                         "displacement_delay": 0.99 * limit_delay}])
     solver_for(ok)
+
+
+def test_a_simulator_built_by_hand_gets_the_same_history_bound():
+    """Simulator(model, RK4(dt)) without solver_for: the oversized delay history is refused up front
+    (a ConfigError naming the delay), not left to numpy (a MemoryError or a machine swapping)."""
+    limit_delay = (MAX_HISTORY_BYTES / 16 - 8) * 0.01
+    big = model(feedback=[{"name": "fb", "mesh": "mesh", "displacement_gain": 0.1,
+                           "displacement_delay": 1e6 * limit_delay}])      # ~256 TiB of history
+    for kernel in ("generic", "generated"):          # refused before a kernel is compiled
+        with pytest.raises(ConfigError) as info:
+            Simulator(big, RK4(0.01), kernel=kernel)
+        assert not isinstance(info.value, MemoryError)
+        assert info.value.key == "feedback[0].displacement_delay" and info.value.source == "osc.yaml"
+        assert "feedback[0].displacement_delay" in str(info.value) and "GiB" in str(info.value)
+        assert f"at most {limit_delay:.6g} time units" in info.value.expected
+    # an adaptive Simulator's explicit history spacing is what the bound is checked on
+    ok = model(feedback=[{"name": "fb", "mesh": "mesh", "velocity_gain": 0.1, "velocity_delay": 1.0}])
+    sim = Simulator(ok, DormandPrince(), sample_period=0.1, kernel="generic")
+    assert sim.initial_state().hist.nbytes == history_bytes(ok, sim.solver)
+    with pytest.raises(ConfigError, match=r"feedback\[0\].velocity_delay = 1.0: .* GiB"):
+        Simulator(ok, DormandPrince(), sample_period=0.1, history_spacing=1e-9, kernel="generic")
+    assert history_bytes(ok, DormandPrince(), 0.25) == 16 * (4 + 8)
+
+
+def test_an_explicit_rk4_step_and_sample_period_override_the_whole_solver_section():
+    """What the analysis tools and the live model pass (their own step, their own sampling): the
+    step and sample period come back exactly as given, whatever the model's section says."""
+    m = model({"method": "dopri5", "dt": 0.02, "sample_period": 0.07, "steps_per_mesh_period": 16})
+    dt = 2 * math.pi / W / 128
+    s, sample = solver_for(m, {"method": "rk4", "dt": dt, "sample_period": 16 * dt})
+    assert isinstance(s, RK4) and s.dt == dt and sample == 16 * dt
+    s, sample = solver_for(m, {"method": "rk4", "dt": dt, "sample_period": dt})
+    assert s.dt == sample == dt
+    with pytest.raises(ConfigError) as info:
+        solver_for(m, {"method": "rk4", "dt": dt, "sample_period": 1.5 * dt}, source="sweep",
+                   names={"sample_period": "interval"})
+    assert (info.value.source, info.value.key) == ("sweep", "interval")

@@ -69,13 +69,20 @@ class ModelFlow:
         if not w > 0:
             raise ConfigError(self.source, "meshes[0].phase.frequency", w, "> 0")
         self._cache = {k: v for k, v in list(self._cache.items())[-8:]}
-        from gear_dynamics.model import RK4, Simulator
         period = 2 * math.pi / w
         dt = period / self.steps_per_period
         duration = self.period_multiple * period
-        sim = Simulator(model, RK4(dt), sample_period=duration)
+        sim = self._simulator(model, dt, duration)
         self._cache[key] = (model, sim, period)
         return model
+
+    def _simulator(self, model, dt: float, sample_period: float):
+        """RK4 at the flow's own step (steps_per_period per mesh period), through the solver registry."""
+        from gear_dynamics.model import Simulator
+        from gear_dynamics.model.solvers import solver_for
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": sample_period},
+                                    source=f"{self.source} (flow map)")
+        return Simulator(model, solver, sample_period=sample)
 
     def period(self, p=None) -> float:
         """The mesh period T (the flow map integrates period_multiple x T)."""
@@ -106,12 +113,11 @@ class ModelFlow:
 
     def orbit_block(self, x: np.ndarray, p=None, samples_per_period: int = 64):
         """The engine's Block over one flow-map time from x (states, mesh lines)."""
-        from gear_dynamics.model import RK4, Simulator
         model = self._model(p)
         period = self._cache[None if p is None else float(p)][2]
         dt = period / self.steps_per_period
         every = max(1, self.steps_per_period // samples_per_period)
-        sim = Simulator(model, RK4(dt), sample_period=dt * every)
+        sim = self._simulator(model, dt, dt * every)
         state = sim.initial_state(t0=0.0)
         state.y[:self.dimension] = x
         state.y[self.dimension:] = 0.0

@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gear_dynamics.errors import ModelError
+
 
 @dataclass
 class LyapunovSpectrum:
@@ -67,20 +69,28 @@ def lyapunov_exponents(model, dt: float, *, n_exponents: int = 1, interval: floa
     by O(1 / total time)). ``state``: start state (default the
     model's initial state). ``progress(i, n)`` is called after each interval.
     """
-    from gear_dynamics.model import RK4, Simulator
-    sim = Simulator(model, RK4(dt), sample_period=interval)
+    from gear_dynamics.model import Simulator
+    from gear_dynamics.model.solvers import solver_for
+
+    def rk4(sample_period, key):
+        # the caller's step, through the registry (step > 0, a whole multiple, the delay history fits)
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": sample_period},
+                                    source="lyapunov_exponents", names={"sample_period": key})
+        return Simulator(model, solver, sample_period=sample)
+
+    sim = rk4(interval, "interval")
     ref = sim.initial_state() if state is None else state.copy()
     m = model.energy_offset
     k = int(n_exponents)
     if not 1 <= k <= m:
-        raise ValueError(f"n_exponents = {n_exponents}: expected 1..{m} (the model's dynamic coordinates)")
+        raise ModelError(f"n_exponents = {n_exponents}: expected 1..{m} (the model's dynamic coordinates)")
     if n_intervals < 1:
-        raise ValueError(f"n_intervals = {n_intervals}: expected >= 1")
+        raise ModelError(f"n_intervals = {n_intervals}: expected >= 1")
     if transient > 0:
         sim.advance(ref, transient, drive)
     if scales is None:
         probe = ref.copy()
-        block = Simulator(model, RK4(dt), sample_period=dt).advance(probe, max(interval, 50 * dt), drive)
+        block = rk4(dt, "dt").advance(probe, max(interval, 50 * dt), drive)
         s = block.states[:, :m].std(axis=0)
         top = float(s.max())
         scales = np.maximum(s, 1e-6 * top) if top > 0 else np.ones(m)

@@ -124,8 +124,9 @@ def _hypoid_vehicle(data):
 
 def _hypoid_forms(data, source):
     """Integral (eq. 5) and conventional (eq. 9) DTE at the default 62.4 km/h torque, from rest."""
-    from gear_dynamics.model import RK4, Simulator
+    from gear_dynamics.model import Simulator
     from gear_dynamics.model.energy import energy_balance
+    from gear_dynamics.model.solvers import solver_for
     rows = {}
     mesh = data["meshes"][0]
     ratio = mesh["teeth_gear"] / mesh["teeth_pinion"]
@@ -137,10 +138,15 @@ def _hypoid_forms(data, source):
     for form, values in cases.items():
         model = compiled_with(data, source, values)
         dt = float(model.spec.solver["dt"])
-        sim = Simulator(model, RK4(dt), sample_period=dt * 16)
+        # the model file's own step, through the registry (which checks each sample period is a multiple)
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt * 16},
+                                    source=f"{source} ({form} DTE form)")
+        sim = Simulator(model, solver, sample_period=sample)
         state = sim.initial_state()
         transient = sim.advance(state, 160 * 128 * dt)                 # 160 mesh periods at 62.4 km/h
-        rec = Simulator(model, RK4(dt), sample_period=dt).advance(state, 100 * 128 * dt)
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt},
+                                    source=f"{source} ({form} DTE form)")
+        rec = Simulator(model, solver, sample_period=sample).advance(state, 100 * 128 * dt)
         ms = rec.mesh("hypoid")
         states = np.vstack([transient.states, rec.states])
         times = np.concatenate([transient.time, rec.time])

@@ -56,7 +56,8 @@ def classify_speed(spec, drive: str, mesh: str, speed: float, discard: float, wi
                    steps_per_mesh_period: int, max_dt: float):
     """analyze_window of ``mesh`` after ``discard`` s at the prescribed ``speed`` (rad/s)."""
     from gear_dynamics.analysis.window_analysis import analyze_window
-    from gear_dynamics.model import RK4, Simulator, compile_model
+    from gear_dynamics.model import Simulator, compile_model
+    from gear_dynamics.model.solvers import solver_for
     from gear_dynamics.model.timing import step_for_mesh
 
     kin = spec.with_drive(drive, "speed", speed)
@@ -69,7 +70,9 @@ def classify_speed(spec, drive: str, mesh: str, speed: float, discard: float, wi
     else:
         y0[model.n_dof + kin.dof_index(d.dof)] = speed
     dt = min(step_for_mesh(model, steps_per_mesh_period, y=y0), max_dt)
-    sim = Simulator(model, RK4(dt))
+    solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt}, source="stability-map",
+                                names={"dt": "RK4 step (--steps-per-mesh-period, --max-dt)"})
+    sim = Simulator(model, solver, sample_period=sample)
     state = sim.initial_state(y0)
     sim.advance(state, max(1, round(discard / dt)) * dt)
     block = sim.advance(state, max(1, round(window / dt)) * dt)

@@ -310,12 +310,14 @@ def operating_point(model, settle: float, steps_per_mesh_period: int = 64, max_s
     their values): where it runs. ``contact`` {(mesh, line index): bool}: the line touched a flank in
     more than half the samples of the run's second half (a rattling pair is judged by where it
     mostly is, not by the last instant)."""
-    from gear_dynamics.model import RK4, Simulator
+    from gear_dynamics.model import Simulator
     from gear_dynamics.model.kernel import OUT_CONTACT
+    from gear_dynamics.model.solvers import solver_for
     from gear_dynamics.model.timing import step_for_mesh
     dt = min(max_step, step_for_mesh(model, steps_per_mesh_period))
     dt = settle / math.ceil(settle / dt)          # settle: a whole number of steps
-    sim = Simulator(model, RK4(dt=dt), sample_period=dt, kernel=KERNEL)
+    solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt}, source="operating_point")
+    sim = Simulator(model, solver, sample_period=sample, kernel=KERNEL)
     st = sim.initial_state(drive=drive) if drive else sim.initial_state()
     block = sim.advance(st, settle, drive=drive)
     tail = block.lines[len(block) // 2:, :, OUT_CONTACT]

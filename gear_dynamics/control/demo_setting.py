@@ -52,14 +52,16 @@ def effective_velocity_delay(mesh_hz: float) -> float:
 
 def time_domain(model, speed: float, gain: float, effective_delay: float, duration: float, tail: float, dt: float):
     """(RMS, peak-to-peak) of the first mesh's DTE minus its mean over the last ``tail`` s."""
-    from gear_dynamics.model import RK4, Simulator, compile_model
+    from gear_dynamics.model import Simulator, compile_model
+    from gear_dynamics.model.solvers import solver_for
     from gear_dynamics.model.spec import Feedback
     spec = model.spec
     if gain != 0.0:
         spec = dataclasses.replace(spec, feedback=(Feedback("damper", MESH, LINE, None, 0.0, gain, 0.0,
                                                             effective_delay, math.inf, True),))
     m = compile_model(spec)
-    sim = Simulator(m, RK4(dt=dt), sample_period=SAMPLE_PERIOD, kernel="generic")
+    solver, sample = solver_for(m, {"method": "rk4", "dt": dt, "sample_period": SAMPLE_PERIOD}, source="demo_setting")
+    sim = Simulator(m, solver, sample_period=sample, kernel="generic")
     st = sim.initial_state(drive={MOTOR: speed})
     sim.advance(st, duration - tail, drive={MOTOR: speed})
     block = sim.advance(st, tail, drive={MOTOR: speed})

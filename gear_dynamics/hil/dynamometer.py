@@ -129,7 +129,8 @@ class MeasuredStream:
                  brake_dof: str = "", brake_c0: float = 0.0, brake_c1: float = 0.0):
         from gear_dynamics.io.config_loader import load_yaml
         from gear_dynamics.io.models import resolve_model_path
-        from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
+        from gear_dynamics.model import Simulator, compile_model, parse_model
+        from gear_dynamics.model.solvers import solver_for
         from gear_dynamics.model.timing import step_for_mesh
         path = resolve_model_path(model_name)
         data = perturbed_model_data(load_yaml(path), stiffness_error, damping_error)
@@ -162,7 +163,11 @@ class MeasuredStream:
         n = max(1, int(round(block_s / self.sample_period)))
         self.block_s = n * self.sample_period
         self.samples_per_block = n
-        self.sim = Simulator(self.model, RK4(dt), self.sample_period)
+        solver, sample = solver_for(self.model, {"method": "rk4", "dt": dt, "sample_period": self.sample_period},
+                                    source="node rig_simulator",
+                                    names={"dt": "RK4 step",
+                                           "sample_period": "parameter measured_decimation x RK4 step"})
+        self.sim = Simulator(self.model, solver, sample)
         self.drive = drive
         y0 = self.model.initial_state()
         nd = self.model.n_dof

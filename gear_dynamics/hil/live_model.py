@@ -30,8 +30,9 @@ import numpy as np
 
 from gear_dynamics.errors import ConfigError, IntegrationDivergedError
 from gear_dynamics.hil.drive_input import DriveInput, DriveTarget
-from gear_dynamics.model import RK4, Simulator, compile_model
+from gear_dynamics.model import Simulator, compile_model
 from gear_dynamics.model.compiled import Actuator
+from gear_dynamics.model.solvers import solver_for
 
 DAMPING, BRAKE = "damping", "brake"     # actuator names
 MODES = ("speed", "torque")
@@ -191,7 +192,12 @@ class LiveModel:
         decim = max(1, int(math.ceil(T / dt_max - 1e-9)))
         sim = self._sims.get(decim)
         if sim is None:
-            sim = Simulator(self.model, RK4(dt=T / decim), sample_period=T)
+            # the block's own step, through the registry (it checks the step, the sample period
+            # multiple and that the delay history fits)
+            solver, sample = solver_for(self.model, {"method": "rk4", "dt": T / decim, "sample_period": T},
+                                        source=self.cfg.source,
+                                        names={"dt": "RK4 step (max_step, steps_per_mesh_period)"})
+            sim = Simulator(self.model, solver, sample_period=sample)
             self._sims[decim] = sim
         return sim
 

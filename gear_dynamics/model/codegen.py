@@ -407,8 +407,8 @@ def _rhs_source(s: dict) -> list[str]:
             c(f"sd = y[{n + fb['dof']}]")
         c(f"fb_out[{fi}, FBO_S] = s_")
         c(f"fb_out[{fi}, FBO_SDOT] = sd")
-        c(f"ud = M.fb_par[{fi}, FB_GD] * history_at(hist, hmeta, {fi}, 0, t - M.fb_par[{fi}, FB_TAUD], s_)")
-        c(f"uv = M.fb_par[{fi}, FB_GV] * history_at(hist, hmeta, {fi}, 1, t - M.fb_par[{fi}, FB_TAUV], sd)")
+        c(f"ud = M.fb_par[{fi}, FB_GD] * history_at(hist, hmeta, {fi}, HIST_DISP, t - M.fb_par[{fi}, FB_TAUD], s_)")
+        c(f"uv = M.fb_par[{fi}, FB_GV] * history_at(hist, hmeta, {fi}, HIST_VEL, t - M.fb_par[{fi}, FB_TAUV], sd)")
         c(f"u = (ud + uv) * M.fb_par[{fi}, FB_ENABLED]")
         c(f"lim = M.fb_par[{fi}, FB_LIMIT]")
         c("sat = 0.0")
@@ -548,7 +548,7 @@ from gear_dynamics.model.compiled import (
 )
 from gear_dynamics.model.kernel import (
     ACT_DT, ACT_T0, ACT_TSTEP, ACT_V0, DRV_RATE, DRV_T0, DRV_VALUE, FBO_DISP, FBO_S, FBO_SAT, FBO_SDOT, FBO_U,
-    FBO_VEL, HM_N, HM_T0,
+    FBO_VEL, HIST_DISP, HIST_VEL, HM_N, HM_T0,
     OUT_CONTACT, OUT_DTE, OUT_FORCE, OUT_RATE, STATUS_NONFINITE, STATUS_OK, STATUS_RUNAWAY, event_values,
     history_at, history_push, set_step_start,
 )
@@ -587,7 +587,10 @@ def generate_source(model: CompiledModel, key: str | None = None) -> str:
     return "\n".join(parts)
 
 
-UNROLL_MAX_LINES = 200   # generated rhs up to this many lines: the scalar RK4 below (four inlined copies)
+# generated rhs up to this many lines: the scalar RK4 below (four inlined copies). 320 takes in
+# amt_two_speed (285 lines: 8 % fewer ns/step than the array loop, first compile 6 -> 12 s on the
+# project machine, bench/bench_kernels.py); ev_two_stage (578) would compile for minutes
+UNROLL_MAX_LINES = 320
 
 
 def _scalar_rhs_source(s: dict, rhs_lines: list[str]) -> list[str]:

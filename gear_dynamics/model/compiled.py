@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gear_dynamics.errors import ModelError, UnknownNameError
 from gear_dynamics.model.spec import ModelSpec
 
 # The compiled model, field by field (MuJoCo mjmodel.h style). Shapes use the dims:
@@ -119,7 +120,7 @@ class Actuator:
 
     def __post_init__(self):
         if (self.mesh is None) == (self.dof is None):
-            raise ValueError(f"actuator {self.name!r}: give exactly one of mesh (a mesh line) or dof")
+            raise ModelError(f"actuator {self.name!r}: give exactly one of mesh (a mesh line) or dof")
 
 
 @dataclass(frozen=True)
@@ -152,12 +153,12 @@ class CompiledModel:
     def line_index(self, mesh: str, line: int | str = 0) -> int:
         matches = [li for li in self.lines if li.mesh == mesh]
         if not matches:
-            raise KeyError(f"no mesh named {mesh!r}; meshes: {sorted({li.mesh for li in self.lines})}")
+            raise UnknownNameError(f"no mesh named {mesh!r}; meshes: {sorted({li.mesh for li in self.lines})}")
         if isinstance(line, str):
             for li in matches:
                 if li.name == line:
                     return li.index
-            raise KeyError(f"mesh {mesh!r} has no line {line!r}; lines: {[li.name for li in matches]}")
+            raise UnknownNameError(f"mesh {mesh!r} has no line {line!r}; lines: {[li.name for li in matches]}")
         return matches[line].index
 
     def initial_state(self) -> np.ndarray:
@@ -309,20 +310,21 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
     seen = set()
     for i, act in enumerate(actuators):
         if act.name in seen:
-            raise ValueError(f"actuator name {act.name!r} is used twice")
+            raise ModelError(f"actuator name {act.name!r} is used twice")
         seen.add(act.name)
         if act.mesh is not None:
             if act.mesh not in mesh_index:
-                raise KeyError(f"actuator {act.name!r}: no mesh named {act.mesh!r}; meshes: {sorted(mesh_index)}")
+                raise UnknownNameError(f"actuator {act.name!r}: no mesh named {act.mesh!r}; "
+                                       f"meshes: {sorted(mesh_index)}")
             mesh_lines = [ln.name for ln in spec.meshes[mesh_index[act.mesh]].lines]
             li = mesh_lines.index(act.line) if isinstance(act.line, str) and act.line in mesh_lines else act.line
             if not isinstance(li, int) or not 0 <= li < len(mesh_lines):
-                raise KeyError(f"actuator {act.name!r}: mesh {act.mesh!r} has no line {act.line!r}; "
-                               f"lines: {mesh_lines}")
+                raise UnknownNameError(f"actuator {act.name!r}: mesh {act.mesh!r} has no line {act.line!r}; "
+                                       f"lines: {mesh_lines}")
             act_line[i] = line_lookup[(act.mesh, li)]
         else:
             if act.dof not in dof:
-                raise KeyError(f"actuator {act.name!r}: no DOF named {act.dof!r}; DOFs: {names}")
+                raise UnknownNameError(f"actuator {act.name!r}: no DOF named {act.dof!r}; DOFs: {names}")
             act_dof[i] = dof[act.dof]
 
     # Runaway check on velocities, translations and integral DTEs; spin angles grow without bound.

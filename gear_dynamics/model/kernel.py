@@ -75,6 +75,9 @@ MV_PHASE, MV_RATE, MV_K, MV_E, MV_DE = 0, 1, 2, 3, 4
 N_MV = 5
 # history meta: t_first, spacing, n_pushed, capacity
 HM_T0, HM_H, HM_N, HM_CAP = 0, 1, 2, 3
+# history components, hist[f, HIST_*, i]: the feedback signal s (a line's DTE or a DOF's position,
+# read back by the displacement term) and its rate s' (read back by the velocity term)
+HIST_DISP, HIST_VEL = 0, 1
 # actuation array act[a] = (t of value 0, spacing, t of the current step's start, value 0, value 1, ...).
 # Value k holds on [t0 + k dt, t0 + (k+1) dt) (zero-order hold). The value is chosen by the
 # integrator step's START time, which the integrators write into ACT_TSTEP: a step's last RK4
@@ -190,7 +193,7 @@ def backlash(x, b):
 
 @jit_kernel(inline="always")
 def history_at(hist, hmeta, f, comp, tq, current):
-    """Delay history of feedback f (comp 0: s, 1: s') at time tq, linear interpolation.
+    """Delay history of feedback f (comp HIST_DISP: s, HIST_VEL: s') at time tq, linear interpolation.
 
     Before the first stored sample the history is the constant initial function.
     """
@@ -222,8 +225,8 @@ def history_push(hist, hmeta, fb_out, t):
     cap = int(hmeta[HM_CAP])
     j = n_pushed % cap
     for f in range(hist.shape[0]):
-        hist[f, 0, j] = fb_out[f, FBO_S]
-        hist[f, 1, j] = fb_out[f, FBO_SDOT]
+        hist[f, HIST_DISP, j] = fb_out[f, FBO_S]
+        hist[f, HIST_VEL, j] = fb_out[f, FBO_SDOT]
     hmeta[HM_N] = n_pushed + 1
 
 
@@ -359,8 +362,8 @@ def rhs(M, t, y, drv, act, hist, hmeta, ws, mv, tv, Q, dy, line_out, fb_out):
             sd = y[n + M.fb_dof[f]]
         fb_out[f, FBO_S] = s
         fb_out[f, FBO_SDOT] = sd
-        ud = M.fb_par[f, FB_GD] * history_at(hist, hmeta, f, 0, t - M.fb_par[f, FB_TAUD], s)
-        uv = M.fb_par[f, FB_GV] * history_at(hist, hmeta, f, 1, t - M.fb_par[f, FB_TAUV], sd)
+        ud = M.fb_par[f, FB_GD] * history_at(hist, hmeta, f, HIST_DISP, t - M.fb_par[f, FB_TAUD], s)
+        uv = M.fb_par[f, FB_GV] * history_at(hist, hmeta, f, HIST_VEL, t - M.fb_par[f, FB_TAUV], sd)
         u = (ud + uv) * M.fb_par[f, FB_ENABLED]
         lim = M.fb_par[f, FB_LIMIT]
         sat = 0.0

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg
 
+from gear_dynamics.errors import UnknownNameError
 from gear_dynamics.model.compiled import (
     BRG_CLEAR,
     BRG_GAMMA,
@@ -63,14 +64,14 @@ class LinearModel:
         """The coefficient vector c of a mesh line: its DTE is c.q, a force u along it acts as c u."""
         keys = [k for k in self.line_vectors if k[0] == mesh]
         if not keys:
-            raise KeyError(f"no mesh named {mesh!r}; meshes: {sorted({k[0] for k in self.line_vectors})}")
+            raise UnknownNameError(f"no mesh named {mesh!r}; meshes: {sorted({k[0] for k in self.line_vectors})}")
         if isinstance(line, str):
             for k in keys:
                 if self.line_names[k] == line:
                     return self.line_vectors[k]
-            raise KeyError(f"mesh {mesh!r} has no line {line!r}; lines: {[self.line_names[k] for k in keys]}")
+            raise UnknownNameError(f"mesh {mesh!r} has no line {line!r}; lines: {[self.line_names[k] for k in keys]}")
         if not 0 <= line < len(keys):
-            raise KeyError(f"mesh {mesh!r} has no line {line}; it has {len(keys)}")
+            raise UnknownNameError(f"mesh {mesh!r} has no line {line}; it has {len(keys)}")
         return self.line_vectors[(mesh, line)]
 
     def undamped_modes(self):

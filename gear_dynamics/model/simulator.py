@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gear_dynamics.errors import IntegrationDivergedError, SolverError
+from gear_dynamics.errors import IntegrationDivergedError, ModelError, SolverError, UnknownNameError
 from gear_dynamics.model import integrators
 from gear_dynamics.model.compiled import DIM_H, DIM_NTERM, DRIVE_SPEED, FB_TAUD, FB_TAUV, CompiledModel
 from gear_dynamics.model.kernel import (
@@ -72,7 +72,7 @@ from gear_dynamics.model.kernel import (
     mesh_phases,
     n_events,
 )
-from gear_dynamics.model.solvers import RK4, DormandPrince
+from gear_dynamics.model.solvers import RK4, DormandPrince, check_feedback_fits
 
 MAX_BLOCK_BYTES = 4 * 2**30   # sample memory of one block; beyond it advance() refuses up front
 KERNELS = ("generated", "generic")
@@ -189,17 +189,12 @@ class Simulator:
     def __init__(self, model: CompiledModel, solver, sample_period: float | None = None,
                  history_spacing: float | None = None, kernel: str = "generated"):
         if not isinstance(solver, (RK4, DormandPrince)):
-            raise TypeError(f"solver must be RK4 or DormandPrince, got {type(solver).__name__}")
+            raise ModelError(f"solver must be RK4 or DormandPrince, got {type(solver).__name__}")
         if kernel not in KERNELS:
-            raise ValueError(f"kernel = {kernel!r}: expected one of {KERNELS}")
+            raise ModelError(f"kernel = {kernel!r}: expected one of {KERNELS}")
         self.model = model
         self.solver = solver
         self.kernel = kernel
-        if kernel == "generated":
-            from gear_dynamics.model.codegen import kernel_module
-            self._loops = kernel_module(model)
-        else:
-            self._loops = integrators
         a = model.arrays
         delays = [d for d in np.concatenate([a.fb_par[:, FB_TAUD], a.fb_par[:, FB_TAUV]]) if d > 0] \
             if len(a.fb_par) else []
@@ -211,21 +206,31 @@ class Simulator:
             ratio = sample_period / solver.dt
             self.decimation = int(round(ratio))
             if self.decimation < 1 or abs(ratio - self.decimation) > 1e-9 * ratio:
-                raise ValueError(f"sample_period {sample_period!r} must be a whole multiple of RK4.dt {solver.dt!r}")
+                raise ModelError(f"sample_period {sample_period!r} must be a whole multiple of RK4.dt {solver.dt!r}")
             if self.min_delay < solver.dt:
-                raise ValueError(f"feedback delay {self.min_delay!r} is shorter than RK4.dt {solver.dt!r}: "
+                raise ModelError(f"feedback delay {self.min_delay!r} is shorter than RK4.dt {solver.dt!r}: "
                                  "use a smaller step or a longer delay")
             self.history_spacing = solver.dt
         else:
             if sample_period is None:
-                raise ValueError("DormandPrince needs an explicit sample_period")
+                raise ModelError("DormandPrince needs an explicit sample_period")
+            if history_spacing is not None and not (math.isfinite(history_spacing) and history_spacing > 0):
+                raise ModelError(f"history_spacing = {history_spacing!r}: expected a finite time > 0")
             if history_spacing is None:
                 history_spacing = self.min_delay / 32 if math.isfinite(self.min_delay) else 1.0
             self.history_spacing = float(history_spacing)
         if not (sample_period > 0):
-            raise ValueError(f"sample_period = {sample_period!r}: expected > 0")
+            raise ModelError(f"sample_period = {sample_period!r}: expected > 0")
         self.sample_period = float(sample_period)
+        # the registry's bound on the delay history (ConfigError naming the delay), before
+        # initial_state() allocates it and before a kernel is compiled
+        check_feedback_fits(model, solver, spacing=self.history_spacing)
         self.history_capacity = int(math.ceil(max_delay / self.history_spacing)) + 8 if max_delay > 0 else 1
+        if kernel == "generated":
+            from gear_dynamics.model.codegen import kernel_module
+            self._loops = kernel_module(model)
+        else:
+            self._loops = integrators
 
     # -- state -------------------------------------------------------------------------------------------
     def initial_state(self, y0: np.ndarray | None = None, t0: float = 0.0, drive: dict | None = None,
@@ -239,15 +244,15 @@ class Simulator:
         """
         y = self.model.initial_state() if y0 is None else np.array(y0, dtype=float)
         if y.shape != (self.model.n_state,):
-            raise ValueError(f"initial state has shape {y.shape}, expected ({self.model.n_state},)")
+            raise ModelError(f"initial state has shape {y.shape}, expected ({self.model.n_state},)")
         if integral_dte not in ("conventional", "keep"):
-            raise ValueError(f"integral_dte = {integral_dte!r}: expected 'conventional' or 'keep'")
+            raise ModelError(f"integral_dte = {integral_dte!r}: expected 'conventional' or 'keep'")
         spec = self.model.spec
         drive_values = np.array([d.value for d in spec.drives], dtype=float)
         names = self.drive_names()
         for key, value in (drive or {}).items():
             if key not in names:
-                raise KeyError(f"no drive named {key!r}; drives: {names}")
+                raise UnknownNameError(f"no drive named {key!r}; drives: {names}")
             drive_values[names.index(key)] = float(value)
         drive = drive_values
         if integral_dte == "conventional":
@@ -269,7 +274,7 @@ class Simulator:
         is held (O(dt)). Without delayed feedback the carry is exact.
         """
         if state.y.shape != (self.model.n_state,):
-            raise ValueError(f"state has shape {state.y.shape}, this model's states have ({self.model.n_state},)")
+            raise ModelError(f"state has shape {state.y.shape}, this model's states have ({self.model.n_state},)")
         out = SimState(state.t, state.y.copy(), state.drive.copy(),
                        np.zeros((state.hist.shape[0], 2, self.history_capacity)),
                        np.array([state.t, self.history_spacing, 0.0, float(self.history_capacity)]),
@@ -323,14 +328,14 @@ class Simulator:
         end = state.drive.copy()
         for key, value in (drive or {}).items():
             if key not in names:
-                raise KeyError(f"no drive named {key!r}; drives: {names}")
+                raise UnknownNameError(f"no drive named {key!r}; drives: {names}")
             i = names.index(key)
             if isinstance(value, (tuple, list)):
                 start[i], end[i] = float(value[0]), float(value[1])
             else:
                 start[i] = end[i] = float(value)
         if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end))):
-            raise ValueError(f"drive inputs must be finite, got start={start}, end={end}")
+            raise ModelError(f"drive inputs must be finite, got start={start}, end={end}")
         drv = np.zeros((len(names), N_DRV))
         drv[:, DRV_VALUE] = start
         drv[:, DRV_RATE] = (end - start) / duration
@@ -359,7 +364,7 @@ class Simulator:
         """Refuse, before integrating anything, samples that would not fit MAX_BLOCK_BYTES."""
         nbytes = self.sample_bytes(duration)
         if nbytes > MAX_BLOCK_BYTES:
-            raise ValueError(f"the samples of {duration:g} time units would take {nbytes / 2**30:.1f} GiB: "
+            raise ModelError(f"the samples of {duration:g} time units would take {nbytes / 2**30:.1f} GiB: "
                              f"record a shorter time or use a longer sample period "
                              f"(limit {MAX_BLOCK_BYTES / 2**30:.0f} GiB)")
 
@@ -374,16 +379,16 @@ class Simulator:
         act[:, ACT_TSTEP] = state.t
         for key, value in (actuation or {}).items():
             if key not in names:
-                raise KeyError(f"no actuator named {key!r}; "
+                raise UnknownNameError(f"no actuator named {key!r}; "
                                f"actuators: {names or '(none: compile_model(actuators=...))'}")
             v = np.asarray(value, dtype=float)
             if v.ndim == 0:
                 v = np.full(n_samples, float(v))
             if v.shape != (n_samples,):
-                raise ValueError(f"actuation {key!r}: {v.shape} values for a block of {n_samples} samples; "
+                raise ModelError(f"actuation {key!r}: {v.shape} values for a block of {n_samples} samples; "
                                  "expected one per sample or a scalar")
             if not np.all(np.isfinite(v)):
-                raise ValueError(f"actuation {key!r}: values must be finite")
+                raise ModelError(f"actuation {key!r}: values must be finite")
             act[names.index(key), ACT_V0:] = v
         return act
 
@@ -402,15 +407,15 @@ class Simulator:
         the Block returned has zero samples and the step counts. The trajectory is the same.
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration = {duration!r}: expected a time > 0")
+            raise ModelError(f"duration = {duration!r}: expected a time > 0")
         n_samples = int(round(duration / self.sample_period))
         if n_samples < 1 or abs(n_samples * self.sample_period - duration) > 1e-9 * duration:
-            raise ValueError(f"duration {duration!r} must be a whole multiple of the sample period "
+            raise ModelError(f"duration {duration!r} must be a whole multiple of the sample period "
                              f"{self.sample_period!r}")
         if record:
             self.check_sample_memory(duration)
         elif 8 * n_samples * len(self.model.actuators) > MAX_BLOCK_BYTES:
-            raise ValueError(f"the actuation values of {duration:g} time units would not fit "
+            raise ModelError(f"the actuation values of {duration:g} time units would not fit "
                              f"{MAX_BLOCK_BYTES / 2**30:.0f} GiB: advance in shorter blocks")
         model, a = self.model, self.model.arrays
         ns, L, F = model.n_state, len(model.lines), len(model.spec.feedback)

@@ -89,20 +89,24 @@ MAX_HISTORY_BYTES = 256 * 2**20           # delay history of one Simulator (2 si
 OPTIONS = ("method", "dt", "steps_per_mesh_period", "rtol", "atol", "sample_period")
 
 
-def history_spacing(model, solver) -> float:
-    """The delay history's grid step: the RK4 step, or 1/32 of the shortest delay (adaptive)."""
+def history_spacing(model, solver, spacing: float | None = None) -> float:
+    """The delay history's grid step: the RK4 step, or (adaptive) ``spacing`` if given (a
+    Simulator's explicit ``history_spacing``), else 1/32 of the shortest delay."""
     delays = _delays(model)
     if isinstance(solver, RK4):
         return solver.dt
+    if spacing is not None:
+        return float(spacing)
     return min(d for _, _, d in delays) / 32 if delays else 1.0
 
 
-def history_bytes(model, solver) -> int:
-    """Memory of the delay history a Simulator of ``model`` with ``solver`` allocates (as Simulator sizes it)."""
+def history_bytes(model, solver, spacing: float | None = None) -> int:
+    """Memory of the delay history a Simulator of ``model`` with ``solver`` allocates (as Simulator sizes it;
+    ``spacing``: its explicit ``history_spacing``, adaptive solvers only)."""
     delays = _delays(model)
     if not delays:
         return 0
-    capacity = math.ceil(max(d for _, _, d in delays) / history_spacing(model, solver)) + 8
+    capacity = math.ceil(max(d for _, _, d in delays) / history_spacing(model, solver, spacing)) + 8
     return 8 * 2 * len(model.spec.feedback) * capacity
 
 
@@ -190,9 +194,12 @@ def solver_for(model, overrides: Mapping | None = None, *, names: Mapping | None
     return solver, float(sample)
 
 
-def check_feedback_fits(model, solver) -> None:
+def check_feedback_fits(model, solver, spacing: float | None = None) -> None:
     """Refuse, before a Simulator allocates it, a delay the solver cannot resolve or store:
-    a delay shorter than the RK4 step, or a delay history beyond MAX_HISTORY_BYTES."""
+    a delay shorter than the RK4 step, or a delay history beyond MAX_HISTORY_BYTES.
+
+    solver_for and Simulator.__init__ both call it (a Simulator built by hand gets the same
+    bound); ``spacing`` is a Simulator's explicit ``history_spacing`` (adaptive solvers)."""
     delays = _delays(model)
     if not delays:
         return
@@ -202,9 +209,9 @@ def check_feedback_fits(model, solver) -> None:
             if d < solver.dt:
                 raise ConfigError(source, f"feedback[{i}].{key}", d,
                                   f"a delay >= the RK4 step {solver.dt:.6g} (or a smaller step)")
-    nbytes = history_bytes(model, solver)
+    nbytes = history_bytes(model, solver, spacing)
     if nbytes > MAX_HISTORY_BYTES:
-        spacing = history_spacing(model, solver)
+        spacing = history_spacing(model, solver, spacing)
         i, key, d = max(delays, key=lambda item: item[2])
         longest = (MAX_HISTORY_BYTES / (16 * len(model.spec.feedback)) - 8) * spacing
         raise ConfigError(source, f"feedback[{i}].{key}", d,
