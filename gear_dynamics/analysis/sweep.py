@@ -165,7 +165,8 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
 
     ``carried``: the (state, mesh frequency) a previous point returned, or None for a fresh start.
     """
-    from gear_dynamics.model import RK4, Simulator
+    from gear_dynamics.model import Simulator
+    from gear_dynamics.model.solvers import solver_for
     from gear_dynamics.model.timing import mesh_frequency
 
     values = dict(settings.overrides)
@@ -173,6 +174,13 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
     for path, xs, ys in settings.linked:
         values[path] = float(np.interp(float(value), xs, ys))
     model = compiled_with(data, source, values)
+
+    def rk4(dt, sample_period):
+        # the sweep picks its step per forcing period; the registry checks it (and the delay history)
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": sample_period},
+                                    source=f"sweep at {settings.parameter} = {float(value):.9g}")
+        return Simulator(model, solver, sample_period=sample)
+
     spec = model.spec
     mesh = settings.mesh or spec.meshes[0].name
     y = model.initial_state() if carried is None else carried[0].y
@@ -183,7 +191,7 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
         # step first, for as many of its own mesh periods as the transient, to have a mesh period
         dt0 = float(spec.solver["dt"])
         n0 = int(spec.solver.get("steps_per_mesh_period") or settings.steps_per_period)
-        spin = Simulator(model, RK4(dt0), sample_period=dt0 * n0)
+        spin = rk4(dt0, dt0 * n0)
         first = spin.initial_state()
         spin.advance(first, max(1, settings.transient_periods) * n0 * dt0)
         carried = (first, 0.0)
@@ -194,13 +202,13 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
     period = 2 * math.pi / w
     steps = max(int(settings.steps_per_period), int(math.ceil(period / settings.max_dt - 1e-9)))
     dt = period / steps
-    rec = Simulator(model, RK4(dt), sample_period=dt)
+    rec = rk4(dt, dt)
     state = _start_state(rec, spec, carried, w)
     if carried is None and settings.rigid_start:
         _scale_to_speed_drive(model, state)
     if settings.transient_periods > 0:
         # samples once per mesh period only: the transient is dropped
-        skip = Simulator(model, RK4(dt), sample_period=period)
+        skip = rk4(dt, period)
         skip.advance(state, settings.transient_periods * period)
     block = rec.advance(state, settings.record_periods * period)
     ms = block.mesh(mesh, settings.line)
@@ -252,10 +260,19 @@ def plan(settings: SweepSettings, n_chunks: int = 1) -> list:
 
 
 def local_cluster(n_workers: int):
-    """A loopback-only LocalCluster of worker processes (no dashboard), one thread each."""
+    """A loopback-only LocalCluster of worker processes (no dashboard), one thread each.
+
+    Two of Dask's worker defaults are turned off, as they cost a sweep CPU and give it nothing:
+    its MALLOC_TRIM_THRESHOLD_ (set, it turns off glibc's dynamic mmap threshold, so every
+    point's sample arrays are mapped and zeroed anew: +9 % CPU on a serial amt_two_speed sweep)
+    and the statistical profiler (a thread sampling the stack every 10 ms).
+    """
+    import dask
     from distributed import LocalCluster
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                          "distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None)
 
 
 def run_sweep(data: dict, source: str, settings: SweepSettings, *, client=None, progress=False) -> SweepResult:
