@@ -24,6 +24,7 @@ class Probe:
         self.node = rclpy.create_node(name, context=context)
         self.lock = threading.RLock()   # wait_for predicates call last_diag, which locks too
         self.states = defaultdict(list)          # mesh -> [MeshStateBlock]
+        self.arrivals = defaultdict(list)        # mesh -> [time.monotonic() at receipt], one per block
         self.commands = []
         self.analyses = []
         self.diags = defaultdict(list)           # status name -> [(t_arrival, level, message, values)]
@@ -46,6 +47,7 @@ class Probe:
     def _on_state(self, m):
         with self.lock:
             self.states[m.mesh_name].append(m)
+            self.arrivals[m.mesh_name].append(time.monotonic())
 
     def _on_cmd(self, m):
         with self.lock:

@@ -257,28 +257,29 @@ def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
 
 
 def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(probe):
+    """Killed subscribers (SIGKILL: no goodbye to DDS) cost the model nothing, lose no sample
+    and do not hold up the probe's stream.
+
+    The last rests on topics.STATE_DEPTH: at depth 200 the writer's history was full of blocks
+    the dead readers never acknowledged ~2 s after the kill, and delivery paused for seconds
+    (this test then failed 2 of 6 fresh-clone runs; bench/bench_subscriber_kill.py measures it).
+    """
     model = _start({"damping_mesh": "first"})
     others = [NodeProcess("mesh_analyzer"), NodeProcess("delay_controller")]
     try:
         for o in others:
             o.wait_ready(120)
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
-        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 700))
+        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 900))
         feeder.start()
-        time.sleep(2.5)
-        with probe.lock:
-            n_before = len(probe.states["first"])
-        time.sleep(2.0)
-        with probe.lock:
-            rate_before = (len(probe.states["first"]) - n_before) / 2.0
+        time.sleep(3.0)
+        diag_kill = probe.last_diag("gear_model")
+        t_kill = time.monotonic()
         for o in others:
             o.kill()
-        time.sleep(0.5)
-        with probe.lock:
-            n_after = len(probe.states["first"])
-        time.sleep(2.0)
-        with probe.lock:
-            rate_after = (len(probe.states["first"]) - n_after) / 2.0
+        time.sleep(4.0)
+        t_end = time.monotonic()
+        diag_end = probe.last_diag("gear_model")
         feeder.join()
         assert model.alive()
     finally:
@@ -287,6 +288,15 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         assert model.stop() == 0, model.log()
     with probe.lock:
         blocks = list(probe.states["first"])
-    _contiguous(blocks)
-    # 50 blocks/s of stream: the rate after the kill is the rate before it
-    assert rate_after >= 0.8 * rate_before and rate_after >= 0.8 * (1.0 / BLOCK) * 0.8, (rate_before, rate_after)
+        arrivals = np.array(probe.arrivals["first"])
+    _contiguous(blocks)                                   # nothing lost
+    after = arrivals[(arrivals >= t_kill) & (arrivals < t_end)]
+    pause = np.diff(np.concatenate([[t_kill], after, [t_end]])).max()
+    assert pause <= 0.5, f"no block reached the probe for {pause:.2f} s in the 4 s after the kill"
+    # the model's own clock, 4 s after the kill (its 1 Hz diagnostics): at most 5 % of the ~200
+    # blocks since the kill late (seen: 0 or 1), and the last one computed on time (lag = the wall
+    # clock - its end, < 0 when on time; behind real time it grows with every block)
+    misses = int(diag_end[3]["deadline_misses"]) - int(diag_kill[3]["deadline_misses"])
+    assert diag_end[0] - diag_kill[0] >= 3.0
+    assert misses <= 0.05 * 4.0 / BLOCK, (diag_kill[3]["deadline_misses"], diag_end[3]["deadline_misses"])
+    assert float(diag_end[3]["lag_s"]) <= BLOCK, diag_end[3]["lag_s"]
