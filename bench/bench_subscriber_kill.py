@@ -27,7 +27,6 @@ import json
 import random
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -121,7 +120,8 @@ def main() -> int:
     if not 1.0 <= args.watch <= 120.0:
         ap.error("--watch: expected 1 to 120 s")
     print(f"subscriber kill: gear_model -> analyzer + controller (SIGKILL after {KILL_AFTER_S:g} s) + probe; "
-          f"{args.runs} runs per transport, {args.watch:g} s watched; cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}"
+          f"{args.runs} runs per transport, {args.watch:g} s watched; cpus {os.cpu_count()}, "
+          f"load average {os.getloadavg()[0]:.2f}"
           f"{'; one core kept busy' if args.busy else ''}")
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None
     stalled = {t: 0 for t in TRANSPORTS}

@@ -131,6 +131,13 @@ def test_continuation_cli_follows_the_linear_resonance(tmp_path, capsys):
     rc, _, err = _run(capsys, ["continuation", "hypoid_axle", "--parameter", "drives[pinion_torque].value",
                                "--from", "80", "--to", "90"])
     assert rc == 2 and "time-periodic" in err and len(err.strip().splitlines()) == 1
+    # the same model with its pinion speed-driven (a speed-controlled dynamometer) is periodic in time
+    rc, s, _ = _run(capsys, ["continuation", "hypoid_axle", "--set", "drives[pinion_torque].mode=speed",
+                             "--parameter", "drives[pinion_torque].value", "--from", "150", "--to", "160",
+                             "--quiet", "--output", str(tmp_path / "h"), "--json"])
+    assert rc == 0 and s["range"][1] >= 160 and s["points"] >= 2
+    names = list(np.load(tmp_path / "h.npz")["state_names"])
+    assert names == ["gear.theta_dot", "hypoid.line_of_action.dte_integral"]
 
 
 def test_multiscale_cli_peaks_follow_the_averaged_equations(tmp_path, capsys):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gear_dynamics.analysis.continuation import branch_amplitude, continue_branch
+from gear_dynamics.analysis.continuation import branch_amplitude, continue_branch, shoot
 from gear_dynamics.analysis.floquet import ModelFlow, ODEFlow
 from gear_dynamics.analysis.model_path import model_data
 from gear_dynamics.analysis.sweep import SweepSettings, run_sweep
@@ -95,4 +95,85 @@ def test_angle_driven_models_are_refused_with_a_clear_error():
     data, src = model_data("hypoid_axle")
     with pytest.raises(ConfigError) as exc:
         ModelFlow(data, src)
-    assert "time-periodic" in str(exc.value)
+    assert "time-periodic" in str(exc.value) and "mode: speed" in str(exc.value)
+
+
+def _hypoid_reduced(torque=86.79, kmh=62.4):
+    """hypoid_axle in the paper's eq. 23 form: mesh phase w_mesh t at the steady speed of ``kmh``."""
+    import copy
+    data, src = model_data("hypoid_axle")
+    reduced = copy.deepcopy(data)
+    w_mesh = kmh / 3.6 / 0.3232 * (38 / 13) * 13
+    reduced["meshes"][0]["phase"] = {"frequency": w_mesh}
+    reduced["drives"][0]["value"] = torque
+    return reduced, src
+
+
+def test_cyclic_angles_and_prescribed_dofs_are_not_shooting_coordinates():
+    """The integral DTE form reads the gear angles only through their rates (they grow by the rigid
+    rotation each period), and a speed drive fixes its DOF's angle and speed: neither is a coordinate."""
+    reduced, src = _hypoid_reduced()
+    assert ModelFlow(reduced, src).state_names == ("pinion.theta_dot", "gear.theta_dot",
+                                                   "hypoid.line_of_action.dte_integral")
+    data, src = model_data("hypoid_axle")
+    speed = ModelFlow(data, src, overrides={"drives[pinion_torque].mode": "speed",
+                                            "drives[pinion_torque].value": 156.0})
+    assert speed.state_names == ("gear.theta_dot", "hypoid.line_of_action.dte_integral")
+    gp, gsrc = model_data("gear_pair")
+    assert ModelFlow(gp, gsrc).state_names == ("relative.x", "relative.x_dot")
+
+
+def test_reduced_form_orbit_is_the_end_of_a_long_integration():
+    """Shooting on the eq. 23 form at 62.4 km/h lands on the orbit a plain integration settles to:
+    300 mesh periods from rest (RK4, same step), then one more; max and min DTE agree to 1e-6."""
+    from gear_dynamics.analysis.model_path import compiled_with
+    from gear_dynamics.model import RK4, Simulator
+    reduced, src = _hypoid_reduced()
+    flow = ModelFlow(reduced, src, steps_per_period=128)
+    T = flow.period()
+    x = flow.initial()
+    for _ in range(300):
+        x = flow(x)
+    x, M, _ = shoot(flow, x, None)
+    mx, mn = flow.dte_range(x)
+    model = compiled_with(reduced, src)
+    sim = Simulator(model, RK4(T / 128), sample_period=T / 128)
+    st = sim.initial_state()
+    sim.advance(st, 300 * T, record=False)
+    dte = sim.advance(st, T).mesh("hypoid").dte
+    assert mx == pytest.approx(float(dte.max()), rel=1e-6) and mn == pytest.approx(float(dte.min()), rel=1e-6)
+    assert np.max(np.abs(np.linalg.eigvals(M))) < 1.0          # it attracted the integration: stable
+
+
+def test_speed_driven_pinion_orbit_turns_the_gear_at_the_tooth_ratio():
+    """With the pinion's speed prescribed (a speed-controlled dynamometer), the mesh is periodic in
+    time; on the orbit the gear's mean speed is the pinion's x 13/38, the kinematic answer."""
+    data, src = model_data("hypoid_axle")
+    wp = 156.0
+    flow = ModelFlow(data, src, steps_per_period=128,
+                     overrides={"drives[pinion_torque].mode": "speed", "drives[pinion_torque].value": wp})
+    x = flow.initial()
+    for _ in range(300):
+        x = flow(x)
+    x, _, _ = shoot(flow, x, None)
+    orbit = flow.orbit(x, samples_per_period=128)
+    gear_speed = orbit[:-1, flow.state_names.index("gear.theta_dot")]
+    assert float(np.mean(gear_speed)) == pytest.approx(wp * 13 / 38, rel=1e-4)
+
+
+def test_a_branch_that_folds_back_past_its_start_stops_there():
+    """Duffing's upper branch (folds at W ~ 1.141 and ~ 1.122 for these numbers), followed from a point
+    between its folds towards W = 1.3: it turns back at the first fold, and the continuation ends once
+    it is below its start instead of running on down the middle branch."""
+    zeta, g, F = 0.05, 0.5, 0.1
+
+    def f(t, y, Wp):
+        return np.array([y[1], -2 * zeta * y[1] - y[0] - g * y[0] ** 3 + F * math.cos(Wp * t)])
+
+    flow = ODEFlow(f, lambda Wp: 2 * math.pi / Wp, 2, steps_per_period=96)
+    upper = continue_branch(flow, np.array([0.1, 0.0]), 0.8, 1.13, ds=0.05, ds_max=0.3, max_points=300)
+    start = float(upper.p[-1])
+    assert 1.122 < start < 1.141 and upper.stable[-1]
+    br = continue_branch(flow, upper.x[-1], start, 1.3, ds=0.05, ds_max=0.3, max_points=400)
+    assert [b.kind for b in br.bifurcations] == ["fold"]
+    assert br.p.max() < 1.15 and br.p[-1] < start <= br.p[-2]

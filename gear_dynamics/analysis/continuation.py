@@ -128,8 +128,9 @@ def continue_branch(flow, x0: np.ndarray, p0: float, p_end: float, *, ds: float 
     """Follow the periodic orbit through (x0, p0) towards p_end (pseudo-arclength, adaptive step).
 
     ``x0`` need only be near an orbit (e.g. the end of a transient); ``settle`` first applies the
-    flow map that many times. ``ds`` is in scaled arclength. Stops past p_end, after max_points,
-    or when the step falls below ds_min.
+    flow map that many times. ``ds`` is in scaled arclength. Stops past p_end, back past p0 (a
+    branch that folded over and left the range), after max_points, or when the step falls below
+    ds_min.
     """
     x = np.array(x0, dtype=float)
     for _ in range(settle):
@@ -191,6 +192,8 @@ def continue_branch(flow, x0: np.ndarray, p0: float, p_end: float, *, ds: float 
         add(x, p, multipliers(Mn), its, float(t[-1]))
         if (p - p_end) * direction > 0:
             break
+        if (p - p0) * direction < 0 and len(branch.points) > 2:
+            break               # folded back past the start: the branch left the range asked for
         h = min(h * 1.5, ds_max) if its <= 4 else (h / 1.5 if its > 7 else h)
     branch.bifurcations = detect_bifurcations(branch)
     return branch
@@ -230,7 +233,7 @@ def detect_bifurcations(branch: Branch) -> list:
         mu = b.multipliers[np.argmin(np.abs(np.abs(b.multipliers) - 1.0))]
         mua = a.multipliers[np.argmin(np.abs(np.abs(a.multipliers) - 1.0))]
         da, db = abs(mua) - 1.0, abs(mu) - 1.0
-        w = da / (da - db) if da != db else 0.5
+        w = min(max(da / (da - db), 0.0), 1.0) if da != db else 0.5    # between the two points, never beyond
         pk = a.p + w * (b.p - a.p)
         if abs(mu.imag) > 1e-6 * abs(mu):
             kind = "neimark-sacker"

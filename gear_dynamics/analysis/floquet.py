@@ -14,11 +14,18 @@ fixed-step solver (the error is O(h^2) away from a grazing contact; at a grazing
 orbit the flow is not differentiable and no method gives a monodromy).
 
 ``ModelFlow`` is the flow map of an engine model whose excitation is periodic in
-time (meshes with ``phase: {frequency: w}``): its period is the mesh period
-2 pi / w, integrated with RK4 at ``steps_per_period`` steps from t = 0, so the
-section is the mesh phase 0. Angle-driven meshes (phase = teeth x pinion angle)
-make the system autonomous with a growing angle; their orbits need a section in
-the mesh phase, which this module does not provide (refused with a clear error).
+time: meshes with ``phase: {frequency: w}``, or angle-driven meshes (phase = teeth x
+pinion angle) whose pinion angle is prescribed by a speed drive, so that teeth x angle
+= teeth x w_p t (the hypoid paper's eq. 23, the reduced form it gives AUTO). Its period
+is the fastest mesh period, integrated with RK4 at ``steps_per_period`` steps from t = 0
+with the prescribed angles at 0, so the section is the mesh phase 0. The map acts on the
+coordinates that can be periodic (``ModelFlow.coordinates``): not the prescribed DOFs'
+positions and velocities (the drive fixes them), and not a position no force depends on
+(an angle read only through its rate, as the integral DTE form reads the gear angles:
+it grows by the rigid rotation every period, and leaving it in would add a multiplier 1
+and make the Newton matrix singular). A free angle-driven mesh (the pinion torque-driven)
+makes the system autonomous; its orbits need a section in the mesh phase, which this
+module does not provide (refused with a clear error).
 ``ODEFlow`` is the same map for a plain vector field (numpy RK4), for test
 problems outside the engine (Duffing).
 """
@@ -33,18 +40,23 @@ from gear_dynamics.errors import ConfigError
 
 
 class ModelFlow:
-    """x -> phi_{nT}(x; p) of an engine model, x the DOF positions, velocities and integral DTEs."""
+    """x -> phi_{nT}(x; p) of an engine model, x the model's periodic coordinates (``coordinates``:
+    indices into its state; positions, velocities and integral DTEs less the prescribed and cyclic ones)."""
 
     def __init__(self, data: dict, source: str, parameter: str | None = None, *, steps_per_period: int = 128,
-                 period_multiple: int = 1, overrides: dict | None = None):
+                 period_multiple: int = 1, overrides: dict | None = None, linked=()):
         self.data, self.source, self.parameter = data, source, parameter
         self.steps_per_period = int(steps_per_period)
         self.period_multiple = int(period_multiple)
         self.overrides = dict(overrides or {})
+        # (path, xs, ys): another model value that follows the parameter, np.interp(p, xs, ys)
+        # (as SweepSettings.linked: e.g. the mesh frequency of the steady speed at a pinion torque)
+        self.linked = tuple((path, tuple(map(float, xs)), tuple(map(float, ys))) for path, xs, ys in linked)
         self._cache: dict = {}
         model = self._model(None)
-        self.dimension = model.energy_offset
-        self.state_names = model.state_names[:self.dimension]
+        self.coordinates = periodic_coordinates(model)
+        self.dimension = len(self.coordinates)
+        self.state_names = tuple(model.state_names[i] for i in self.coordinates)
 
     def _model(self, p):
         key = None if p is None else float(p)
@@ -55,19 +67,26 @@ class ModelFlow:
             if self.parameter is None:
                 raise ValueError("this flow has no parameter")
             values[self.parameter] = key
+            for path, xs, ys in self.linked:
+                values[path] = float(np.interp(key, xs, ys))
         model = compiled_with(self.data, self.source, values)
         spec = model.spec
-        angle = [m.name for m in spec.meshes if m.phase_dof is not None]
-        if angle:
-            raise ConfigError(self.source, f"meshes[{angle[0]}].phase", "angle-driven",
-                              "a time-periodic mesh (phase: {frequency: w}) for shooting; "
-                              "angle-driven meshes make the system autonomous")
+        prescribed = {d.dof: d.value for d in spec.drives if d.mode == "speed"}
+        free = [m.name for m in spec.meshes if m.phase_dof is not None and m.phase_dof not in prescribed]
+        if free:
+            raise ConfigError(self.source, f"meshes[{free[0]}].phase", "angle-driven",
+                              "a time-periodic mesh for shooting: phase: {frequency: w}, or the pinion's speed "
+                              "prescribed (a drive with mode: speed on its phase DOF); a free angle-driven "
+                              "mesh makes the system autonomous")
         if any(f.enabled and (f.displacement_gain or f.velocity_gain) for f in spec.feedback):
             raise ConfigError(self.source, "feedback", [f.name for f in spec.feedback],
                               "no enabled delayed feedback (a delay makes the state a history, not a vector)")
-        w = max(m.phase_frequency for m in spec.meshes)
+        w = max(m.phase_frequency if m.phase_dof is None else m.teeth_pinion * abs(prescribed[m.phase_dof])
+                for m in spec.meshes)
         if not w > 0:
-            raise ConfigError(self.source, "meshes[0].phase.frequency", w, "> 0")
+            where = next((f"drives[{d.name}].value" for d in spec.drives if d.mode == "speed"),
+                         "meshes[0].phase.frequency")
+            raise ConfigError(self.source, where, w, "a mesh frequency > 0")
         self._cache = {k: v for k, v in list(self._cache.items())[-8:]}
         period = 2 * math.pi / w
         dt = period / self.steps_per_period
@@ -90,20 +109,27 @@ class ModelFlow:
         return self._cache[None if p is None else float(p)][2]
 
     def initial(self, p=None) -> np.ndarray:
-        return self._model(p).initial_state()[:self.dimension].copy()
+        return self._model(p).initial_state()[self.coordinates].copy()
+
+    def _start(self, sim, x):
+        """The full state at t = 0 for coordinates x: the other positions (prescribed, cyclic) at 0,
+        so the section is the same mesh phase every time, and the power integrals at 0."""
+        state = sim.initial_state(t0=0.0)
+        state.y[:sim.model.n_dof] = 0.0
+        state.y[self.coordinates] = x
+        state.y[sim.model.energy_offset:] = 0.0
+        return state
 
     def __call__(self, x: np.ndarray, p=None) -> np.ndarray:
         self._model(p)
         _, sim, period = self._cache[None if p is None else float(p)]
-        state = sim.initial_state(t0=0.0)
-        state.y[:self.dimension] = x
-        state.y[self.dimension:] = 0.0
+        state = self._start(sim, x)
         sim.advance(state, self.period_multiple * period)
-        return state.y[:self.dimension].copy()
+        return state.y[self.coordinates].copy()
 
     def orbit(self, x: np.ndarray, p=None, samples_per_period: int = 64) -> np.ndarray:
         """States (samples, dimension) over one flow-map time from x, on the flow's own RK4 grid."""
-        return self.orbit_block(x, p, samples_per_period).states[:, :self.dimension]
+        return self.orbit_block(x, p, samples_per_period).states[:, self.coordinates]
 
     def dte_range(self, x: np.ndarray, p=None, mesh: str | None = None, samples_per_period: int = 128):
         """(max, min) of a mesh's DTE over the orbit through x (default: the first mesh)."""
@@ -118,10 +144,34 @@ class ModelFlow:
         dt = period / self.steps_per_period
         every = max(1, self.steps_per_period // samples_per_period)
         sim = self._simulator(model, dt, dt * every)
-        state = sim.initial_state(t0=0.0)
-        state.y[:self.dimension] = x
-        state.y[self.dimension:] = 0.0
-        return sim.advance(state, self.period_multiple * period)
+        return sim.advance(self._start(sim, x), self.period_multiple * period)
+
+
+def periodic_coordinates(model) -> np.ndarray:
+    """Indices of the state coordinates a periodic orbit returns to: positions, velocities and
+    integral DTEs, less the prescribed (speed-driven) DOFs' positions and velocities and the
+    positions no force depends on (cyclic: f bit-for-bit unchanged when the position alone moves by
+    0.37, 3.7 or 37, at states whose positions are of size 1e-4, 0.1 and 1, so a backlash or
+    clearance dead zone of any size is left somewhere: an angle that only enters through its rate)."""
+    from gear_dynamics.model.rhs import RightHandSide
+    spec, n, m = model.spec, model.n_dof, model.energy_offset
+    prescribed = {spec.dof_index(d.dof) for d in spec.drives if d.mode == "speed"}
+    rhs = RightHandSide(model)
+    rng = np.random.default_rng(20261214)
+    probes = [np.concatenate([rng.normal(0.0, size, n), rng.normal(0.0, 10.0, m - n), np.zeros(model.n_state - m)])
+              for size in (1e-4, 0.1, 1.0)]
+    base = [rhs.f(0.1, y) for y in probes]
+
+    def cyclic(i):
+        for y, f0 in zip(probes, base):
+            for shift in (0.37, 3.7, 37.0):
+                moved = y.copy()
+                moved[i] += shift
+                if not np.array_equal(f0, rhs.f(0.1, moved)):
+                    return False
+        return True
+    keep = [i for i in range(m) if not (i < 2 * n and i % n in prescribed) and not (i < n and cyclic(i))]
+    return np.array(keep, dtype=int)
 
 
 class ODEFlow:

@@ -11,7 +11,8 @@ Studies:
 - ``hypoid-axle``: integral against conventional DTE at 62.4 km/h with the energy balance;
   the 40-140 km/h sweeps up and down with the state carried (NI and SSI branches and where
   they coexist); the same with a load-dependent mean mesh stiffness (the effect the model
-  lacks); four mesh damping values; the out-of-phase stiffness harmonic (sign of k_s1).
+  lacks); four mesh damping values, by sweeps and by continuation in the paper's reduced form
+  (eq. 23); the out-of-phase stiffness harmonic (sign of k_s1).
 - ``ev-two-stage``: the multiple-scales primary resonance (table 4's g_d and g_v trends, the
   delays T/9, the load fluctuation) from ``multiscale``; what of table 2 is not reproduced.
 - ``amt-two-speed``: the prescribed-speed sweep of the loaded pair with the unloaded pair's
@@ -190,6 +191,85 @@ def _branch_table(res, by_t):
     return out
 
 
+def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128) -> dict:
+    """The paper's continuation (section 3.2) in its reduced form, eq. 23: the mesh phase N_p phi_p
+    replaced by w_mesh t (``phase: {frequency}``, linked to the pinion torque through the steady
+    speed), both gears free and torque-driven as before. Two branches: up from 40 km/h and down
+    from 140 km/h (shooting + pseudo-arclength, Floquet multipliers from the monodromy)."""
+    import copy
+
+    from gear_dynamics.analysis.continuation import ContinuationError, continue_branch
+    from gear_dynamics.analysis.floquet import ModelFlow
+    from gear_dynamics.model.road_load import steady_torque
+    reduced = copy.deepcopy(data)
+    reduced["meshes"][0]["phase"] = {"frequency": 1.0}          # set per point by the link below
+    kmh = np.linspace(30.0, 150.0, 241)
+    torque = np.array([steady_torque(vehicle, v) for v in kmh])
+    w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(data["meshes"][0]["teeth_pinion"])
+    flow = ModelFlow(reduced, source, "drives[pinion_torque].value", steps_per_period=steps,
+                     overrides={"meshes[0].damping.ratio": zeta},
+                     linked=[("meshes[0].phase.frequency", torque, w_mesh)])
+    b = float(data["meshes"][0]["backlash_half"])
+    out = {"state": list(flow.state_names)}
+    for key, a, z in (("up", 40.0, 140.0), ("down", 140.0, 40.0)):
+        t0, t1 = steady_torque(vehicle, a), steady_torque(vehicle, z)
+        try:
+            br = continue_branch(flow, flow.initial(t0), t0, t1, ds=0.02, ds_max=0.1, max_points=600, settle=400)
+        except ContinuationError as err:
+            out[key] = {"error": str(err)}
+            continue
+        rng = np.array([flow.dte_range(q.x, q.p) for q in br.points])
+        v = np.interp(br.p, torque, kmh)
+        st = br.stable
+        ssi = rng[:, 1] < b                                     # the orbit leaves the drive flank
+        out[key] = {"branch": br, "kmh": v, "dte_max_um": 1e6 * rng[:, 0], "dte_min_um": 1e6 * rng[:, 1],
+                    "stable": st, "ssi": ssi,
+                    "bifurcations": [(bf.kind, float(np.interp(bf.p, torque, kmh))) for bf in br.bifurcations],
+                    "end_kmh": float(v[-1])}
+    up, down = out.get("up", {}), out.get("down", {})
+    # the no-impact branch, followed up, holds to its last orbit before the first impacting or
+    # unstable one; the impacting branch, followed down, is stable down to its slowest stable orbit
+    ni_end = ssi_low = band = None
+    if "kmh" in up:
+        lost = np.flatnonzero(up["ssi"] | ~up["stable"])
+        if not len(lost):
+            ni_end = float(up["kmh"].max())
+        elif lost[0] > 0:
+            ni_end = float(up["kmh"][lost[0] - 1])
+    if "kmh" in down and np.any(down["stable"] & down["ssi"]):
+        ssi_low = float(down["kmh"][down["stable"] & down["ssi"]].min())
+    if ni_end is not None and ssi_low is not None and ssi_low < ni_end:
+        band = (round(ssi_low, 1), round(ni_end, 1))
+    out.update(ni_end=ni_end, ssi_low=ssi_low, coexisting=band)
+    return out
+
+
+def _plot_hypoid_continuation(results, labels, path, backlash_um=75.0):
+    plt, path = _fig(path)
+    n = len(results)
+    fig, axes = plt.subplots(1, n, figsize=(max(6.0, 3.4 * n), 3.5), dpi=100, squeeze=False, sharey=True)
+    for ax, res, lab in zip(axes[0], results, labels):
+        for key, color in (("up", "tab:blue"), ("down", "tab:red")):
+            r = res.get(key, {})
+            if "kmh" not in r:
+                continue
+            for amp in (r["dte_max_um"], r["dte_min_um"]):
+                ax.plot(r["kmh"], np.where(r["stable"], amp, np.nan), "-", color=color, lw=1.1)
+                ax.plot(r["kmh"], np.where(~r["stable"], amp, np.nan), "--", color=color, lw=1.1)
+            ax.plot([], [], "-", color=color, label=f"from {'40' if key == 'up' else '140'} km/h")
+        ax.axhline(backlash_um, color="k", lw=0.6)
+        ax.set_title(lab, fontsize=9)
+        ax.set_xlabel("cruising speed (km/h)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("DTE max / min (um); line: b")
+    axes[0][0].legend(fontsize=6)
+    fig.suptitle("hypoid_axle: continuation in the reduced form (eq. 23), solid stable, dashed unstable",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def _plot_hypoid(tables, labels, path, title, backlash_um=75.0):
     plt, path = _fig(path)
     n = len(tables)
@@ -209,6 +289,27 @@ def _plot_hypoid(tables, labels, path, title, backlash_um=75.0):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _continuation_row(z: float, c: dict) -> str:
+    up, down = c.get("up", {}), c.get("down", {})
+
+    def missing(r):
+        return f"not followed ({r.get('error', 'no branch')})"
+    if "kmh" in up:
+        ni = f"{c['ni_end']:.1f} km/h" if c["ni_end"] is not None else "impacts from the start"
+        ni += f" ({len(up['kmh'])} points, {int(up['stable'].sum())} stable)"
+    else:
+        ni = missing(up)
+    if "kmh" in down:
+        si = f"{c['ssi_low']:.1f} km/h" if c["ssi_low"] is not None else "no impacting orbit"
+        si += f" ({len(down['kmh'])} points, {int(down['stable'].sum())} stable)"
+    else:
+        si = missing(down)
+    bif = "; ".join(f"{key}: " + ", ".join(f"{k} {v:.1f}" for k, v in c[key]["bifurcations"])
+                    for key in ("up", "down") if "kmh" in c[key] and c[key]["bifurcations"]) or "none"
+    band = f"{c['coexisting'][0]:.1f}-{c['coexisting'][1]:.1f} km/h" if c["coexisting"] else "none"
+    return f"| {z:g} | {band} | {ni} | {si} | {bif} |"
 
 
 def _hypoid(out: Path, client, progress, quick) -> Report:
@@ -340,20 +441,52 @@ not chaos); the exact edge speeds move by one grid step with the step size of th
     rep.figures.append("hypoid_axle_damping.png")
     rows = "\n".join(_row(f"{z:g}", t) for z, t in zip(zetas, tabs))
     rep.numbers["damping"] = {str(z): {"coexisting_kmh": t["coexisting"]} for z, t in zip(zetas, tabs)}
+    conts = [_hypoid_continuation(data, source, vehicle, z) for z in zetas]
+    _plot_hypoid_continuation(conts, [f"damping ratio {z:g}" for z in zetas], out / "hypoid_axle_continuation.png")
+    rep.figures.append("hypoid_axle_continuation.png")
+    rep.numbers["continuation"] = {str(z): {"coexisting_kmh": c["coexisting"],
+                                            **{k: {"points": len(c[k]["kmh"]), "end_kmh": c[k]["end_kmh"],
+                                                   "stable_points": int(c[k]["stable"].sum()),
+                                                   "bifurcations": c[k]["bifurcations"]}
+                                               for k in ("up", "down") if "kmh" in c[k]}}
+                                   for z, c in zip(zetas, conts)}
+    crow = "\n".join(_continuation_row(z, c) for z, c in zip(zetas, conts))
     rep.add("Mesh damping (section 3.2, Figs. 10-11)", f"""
 The paper follows the periodic branches with AUTO for four damping coefficients (their values are lost
 in the text: "c= e+003 Ns/m"); it reports that lower damping lengthens the SSI branch, moves its
 stability loss to lower speed and adds a DSI branch. Chosen: damping ratios 0.03, 0.05 (the model's),
-0.07, 0.10. These are brute-force branches (sweeps up and down, stable solutions only), not
-continuation: the model is autonomous (the mesh phase follows the pinion angle, the speed follows the
-road load), and `gear-dynamics continuation` needs a time-periodic excitation (the paper, too, rewrote
-the model with N_p phi_p = w_mesh t, its eq. 23, to run AUTO); that reduced form is not built here.
+0.07, 0.10. First the brute-force branches of the model as it is (sweeps up and down, stable solutions
+only): it is autonomous (the mesh phase follows the pinion angle, the speed follows the road load).
 
 | damping ratio | coexisting | impacts up | impacts down | max DTE (um) | min DTE (um) |
 |---|---|---|---|---|---|
 {rows}
 
 ![damping](hypoid_axle_damping.png)
+
+The same four damping ratios by continuation, in the paper's own reduced form: eq. 23 replaces the
+mesh phase N_p phi_p by w_mesh t (here `phase: {{frequency}}` set from the steady speed at each pinion
+torque), both gears stay free and torque-driven, and `ModelFlow` shoots on the coordinates a periodic
+orbit returns to ({', '.join(conts[0]['state'])}; the angles are cyclic in the integral DTE form). One
+branch followed up from 40 km/h, one down from 140 km/h; stable where every Floquet multiplier is inside
+the unit circle. "Coexisting" is where a stable no-impact orbit (followed up) and a stable impacting
+one (min DTE < b, followed down) exist at the same speed.
+
+| damping ratio | coexisting (continuation) | no-impact branch, followed up, holds to \
+| impacting branch, followed down, stable down to | bifurcations found (km/h) |
+|---|---|---|---|---|
+{crow}
+
+![continuation](hypoid_axle_continuation.png)
+
+The no-impact branch ends where its orbit first grazes the backlash boundary (min DTE = b): the flow is
+not differentiable there (docs of `analysis/floquet.py`), so pseudo-arclength does not turn that corner
+as the paper's AUTO branches do; past it the branch followed up runs on along the impacting orbits. The
+impacting branch, followed down, ends where its stability is lost (the step falls below its minimum).
+The trend is the paper's: the lower the damping, the slower the speed down to which impacting orbits
+stay stable, and the wider the coexisting band. The bands agree with the brute-force sweeps above
+within a sweep step, not with the paper's 59-94 km/h, for the reason the sweep section gives (the
+model's mesh stiffness, hence its natural frequency, does not follow the load).
 """)
 
     # 5. stiffness phase: the sign of the first stiffness harmonic (Figs. 12-13)

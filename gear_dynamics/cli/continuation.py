@@ -3,6 +3,8 @@
     gear-dynamics continuation gear_pair --parameter meshes[0].phase.frequency --from 1.2 --to 0.6
     gear-dynamics continuation gear_pair --parameter meshes[0].phase.frequency --from 2.2 --to 1.8 \\
         --period-multiple 2 --set meshes[0].stiffness.harmonics[0].amplitude=0.3
+    gear-dynamics continuation hypoid_axle --set drives[pinion_torque].mode=speed \
+        --parameter drives[pinion_torque].value --from 120 --to 250     # pinion speed-driven (rad/s)
 
 Shooting with Newton on the flow map, pseudo-arclength steps, multipliers from the
 monodromy (gear_dynamics/analysis/continuation.py). Writes PREFIX.npz, PREFIX.csv and
