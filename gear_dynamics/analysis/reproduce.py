@@ -14,7 +14,8 @@ Studies:
   lacks); four mesh damping values, by sweeps and by continuation in the paper's reduced form
   (eq. 23); the out-of-phase stiffness harmonic (sign of k_s1).
 - ``ev-two-stage``: the multiple-scales primary resonance (table 4's g_d and g_v trends, the
-  delays T/9, the load fluctuation) from ``multiscale``; what of table 2 is not reproduced.
+  delays T/9, the load fluctuation) from ``multiscale``; table 2's intervals of both pairs by
+  sweeps, with the rotor speed prescribed and in the paper's K_m(t) form; the damping study.
 - ``amt-two-speed``: the prescribed-speed sweep of the loaded pair with the unloaded pair's
   response, and what of the paper's figures is not reproduced.
 """
@@ -617,44 +618,77 @@ side; `multiscale.paper_form` keeps that form for comparison) and its stability 
 EV_TABLE2_STAGE1 = {"stable": [(0.20, 0.23), (0.26, 0.32), (0.48, 0.52)], "unstable": [(0.23, 0.25), (0.32, 0.48)]}
 
 
-def _ev_table2(rep, data, source, out, client, progress, quick):
-    """Table 2 (first pair) and the damping study with the 30-DOF model, speed prescribed."""
-    from gear_dynamics.analysis.sweep import VERDICTS, plot_bifurcation
-    w_ref, v_ref = 0.26, 0.013               # the model file's rigid-rolling rotor speed is for w = 0.26
-    step = 0.04 if quick else 0.02
-    ws = np.round(np.arange(0.20, 0.52 + 1e-9, step), 4)
-    speed = (("drives[motor].mode", "speed"),)
-    st = SweepSettings("drives[motor].value", tuple(float(w) * v_ref / w_ref for w in ws), "both", True, 300, 100,
-                       384, mesh="stage1", overrides=speed)
-    res = run_sweep(data, source, st, client=client, progress=progress)
-    plot_bifurcation(res, out / "ev_two_stage_table2.png", xscale=w_ref / v_ref, xlabel="w_e (stage-1 mesh)",
-                     title="ev_two_stage: stage-1 DTE over w_e, up and down (speed prescribed)")
-    rep.figures.append("ev_two_stage_table2.png")
+EV_TABLE2_STAGE2 = {"stable": [(0.40, 0.52), (0.70, 1.02), (1.08, math.inf)], "unstable": [(0.53, 0.70)]}
 
-    def paper(w):
-        for kind, spans in EV_TABLE2_STAGE1.items():
-            if any(a <= w <= b for a, b in spans):
-                return kind
-        return "-"
-    rows = []
-    for sign in (1, -1):
-        for p in sorted(res.direction(sign), key=lambda q: q.value):
-            rows.append((sign, round(p.value * w_ref / v_ref, 4), p))
-    up = {w: p for s_, w, p in rows if s_ > 0}
-    down = {w: p for s_, w, p in rows if s_ < 0}
-    lines = []
-    agree = agree_one = 0
+
+def _ev_paper(spans, w):
+    for kind, ranges in spans.items():
+        if any(a <= w <= b for a, b in ranges):
+            return kind
+    return "-"
+
+
+def _ev_rows(ws, spans, speed_runs, time_runs):
+    """Table rows for one pair: per w_e the paper's class, ours in both forms (up / down), and the counts
+    of agreement (both directions, at least one) per form."""
+    from gear_dynamics.analysis.sweep import VERDICTS
+
+    def both(pu, pd):
+        return VERDICTS[pu.verdict] if pu.verdict == pd.verdict else f"{VERDICTS[pu.verdict]} / {VERDICTS[pd.verdict]}"
+
+    def cells(pu, pd):
+        off = pu.contact_fraction[1] + pu.contact_fraction[2]
+        return (f"{both(pu, pd)} | {pu.period} / {pd.period} | {pu.zero_one_k:.2f} / {pd.zero_one_k:.2f} | "
+                f"{off:.2f}")
+    lines, counts = [], {"speed": [0, 0], "time": [0, 0]}
     for w in ws:
         w = round(float(w), 4)
-        pu, pd = up[w], down[w]
-        ours = VERDICTS[pu.verdict] if pu.verdict == pd.verdict else f"{VERDICTS[pu.verdict]} / {VERDICTS[pd.verdict]}"
-        ref = paper(w)
-        verdicts = (VERDICTS[pu.verdict], VERDICTS[pd.verdict])
-        agree += int(ref != "-" and verdicts[0] == verdicts[1] == ref)
-        agree_one += int(ref != "-" and ref in verdicts)
-        off = pu.contact_fraction[1] + pu.contact_fraction[2]
-        lines.append(f"| {w:.2f} | {ref} | {ours} | {pu.period} / {pd.period} | "
-                     f"{pu.zero_one_k:.2f} / {pd.zero_one_k:.2f} | {off:.2f} |")
+        ref = _ev_paper(spans, w)
+        row = [f"{w:.2f}", ref]
+        for form, runs in (("speed", speed_runs), ("time", time_runs)):
+            pu, pd = runs[0][w], runs[1][w]
+            verdicts = (VERDICTS[pu.verdict], VERDICTS[pd.verdict])
+            counts[form][0] += int(ref != "-" and verdicts[0] == verdicts[1] == ref)
+            counts[form][1] += int(ref != "-" and ref in verdicts)
+            row.append(cells(pu, pd))
+        lines.append("| " + " | ".join(row) + " |")
+    return lines, counts, sum(1 for w in ws if _ev_paper(spans, round(float(w), 4)) != "-")
+
+
+def _ev_table2(rep, data, source, out, client, progress, quick):
+    """Table 2 (both pairs) and the damping study with the 30-DOF model: the rotor speed prescribed, and
+    the paper's own form (K_m(t), the rotor torque-driven)."""
+    from gear_dynamics.analysis.sweep import VERDICTS, plot_bifurcation
+    from gear_dynamics.model.timing import mesh_frequency
+    w_ref, v_ref = 0.26, 0.013               # the model file's rigid-rolling rotor speed is for w = 0.26
+    step = 0.04 if quick else 0.02
+    speed = (("drives[motor].mode", "speed"),)
+    pairs = (("first", "stage1", np.round(np.arange(0.20, 0.52 + 1e-9, step), 4), EV_TABLE2_STAGE1),
+             ("second", "stage2", np.round(np.arange(0.40, 1.12 + 1e-9, step), 4), EV_TABLE2_STAGE2))
+    model = compiled_with(data, source)
+    y0 = model.initial_state()
+    ratio = mesh_frequency(model, y0, mesh="stage2") / mesh_frequency(model, y0, mesh="stage1")
+    tables = {}
+    for pair, mesh, ws, spans in pairs:
+        # the same step for both pairs: 384 per stage-1 mesh period, so 384 / ratio per stage-2 period
+        steps = 384 if mesh == "stage1" else int(round(384 / ratio))
+        st = SweepSettings("drives[motor].value", tuple(float(w) * v_ref / w_ref for w in ws), "both", True, 300,
+                           100, steps, mesh=mesh, overrides=speed)
+        res = run_sweep(data, source, st, client=client, progress=progress)
+        name = "ev_two_stage_table2" + ("" if pair == "first" else "_pair2")
+        plot_bifurcation(res, out / f"{name}.png", xscale=w_ref / v_ref, xlabel="w_e (stage-1 mesh)",
+                         title=f"ev_two_stage: {mesh} DTE over w_e, up and down (speed prescribed)")
+        # the paper's own form: K_m(t), the meshes periodic in time at w_e and the stage-2 mesh at
+        # its rigid-rolling share of it, the rotor torque-driven as in the model file
+        res_t = _ev_time_periodic_sweep(data, source, ws, ratio, mesh, steps, client, progress)
+        plot_bifurcation(res_t, out / f"{name}_time.png", xlabel="w_e (stage-1 mesh)",
+                         title=f"ev_two_stage: {mesh} DTE over w_e, up and down (K_m(t), rotor torque-driven)")
+        rep.figures += [f"{name}.png", f"{name}_time.png"]
+        speed_runs = [{round(p.value * w_ref / v_ref, 4): p for p in res.direction(sg)} for sg in (1, -1)]
+        time_runs = [{round(p.value, 4): p for p in res_t.direction(sg)} for sg in (1, -1)]
+        tables[pair] = (ws, name, *_ev_rows(ws, spans, speed_runs, time_runs))
+        rep.numbers[f"table2_{pair}_pair_max_off_flank"] = max(
+            p.contact_fraction[1] + p.contact_fraction[2] for r in (res, res_t) for p in r.points)
     # damping study: zeta_1 0.03 -> 0.13 at a w the paper calls chaotic
     w_d = 0.34
     zrows = []
@@ -663,26 +697,59 @@ def _ev_table2(rep, data, source, out, client, progress, quick):
                            mesh="stage1", overrides=speed + (("meshes[stage1].damping.coefficient", 2 * z),))
         p = run_sweep(data, source, sz, client=client, progress=progress).points[0]
         zrows.append(f"| {z:g} | {VERDICTS[p.verdict]} | {p.period} | {p.zero_one_k:.2f} | {p.reason} |")
-    rep.numbers["table2_agreement"] = [agree, sum(1 for w in ws if paper(round(float(w), 4)) != "-")]
-    rep.add("Table 2, first pair, and the damping study (30-DOF model)", f"""
-`ev_two_stage` with the motor speed prescribed at w_e / 0.26 times the model file's rigid-rolling speed
-(the file's initial speeds scaled with it), w_e = {ws[0]:.2f}-{ws[-1]:.2f} every {step:g}, 384 RK4 steps per
-stage-1 mesh period (the model's solver setting), 300 periods of transient and 100 recorded, state
-carried up and down; verdict, Poincare period (in stage-1 mesh cycles; the stage-2 mesh runs at w/3, so a
-regular response is period 3), 0-1 K (up / down) and the fraction of time the stage-1 teeth leave the
-drive flank. A prescribed rotor speed is a choice (the paper's rotor is torque-driven; the model
-file's drive is a torque): it removes the rotor's torsional freedom.
+    for pair, (_, _, _, counts, n_ref) in tables.items():
+        rep.numbers[f"table2_{pair}_pair_agreement"] = {"points": n_ref, "speed_prescribed": counts["speed"],
+                                                        "time_periodic": counts["time"]}
+    header = ("| w_e | table 2 | speed prescribed: ours (up / down) | period | 0-1 K | off the drive flank | "
+              "K_m(t): ours | period | 0-1 K | off |\n|---|---|---|---|---|---|---|---|---|---|")
 
-| w_e | table 2 | ours (up / down) | period | 0-1 K | off the drive flank |
-|---|---|---|---|---|---|
+    def section(pair):
+        ws, name, lines, counts, n_ref = tables[pair]
+        return f"""{header}
 {chr(10).join(lines)}
 
-Where the paper classifies the point ({rep.numbers['table2_agreement'][1]} points): both directions agree
-with table 2 at {agree}, at least one direction at {agree_one}.
+Where the paper classifies the point ({n_ref} points): speed prescribed, both directions agree with
+table 2 at {counts['speed'][0]}, at least one direction at {counts['speed'][1]}; K_m(t) with the rotor
+torque-driven, both at {counts['time'][0]}, at least one at {counts['time'][1]}.
 
-![table 2](ev_two_stage_table2.png)
+![{pair} pair, speed prescribed]({name}.png)
 
-Damping study at w_e = {w_d} (inside the paper's unstable 0.32-0.48): stage-1 damping ratio zeta_1
+![{pair} pair, K_m(t)]({name}_time.png)
+"""
+    ws1 = tables["first"][0]
+    ws2 = tables["second"][0]
+    rep.add("Table 2, both pairs, and the damping study (30-DOF model)", f"""
+Two forms of `ev_two_stage`, each swept over w_e every {step:g} (first pair {ws1[0]:.2f}-{ws1[-1]:.2f},
+second pair {ws2[0]:.2f}-{ws2[-1]:.2f}), 384 RK4 steps per stage-1 mesh period (the model's solver
+setting, for both pairs), 300 periods of the pair's mesh as transient and 100 recorded, state carried
+up and down; per point the verdict, the Poincare period (in the pair's own mesh cycles: for the first
+pair the stage-2 mesh runs at w/3, so a regular response is period 3), 0-1 K (up / down) and the
+fraction of time the pair's teeth leave the drive flank.
+
+- Speed prescribed: the motor speed at w_e / 0.26 times the model file's rigid-rolling speed (the file's
+  initial speeds scaled with it). A choice that removes the rotor's torsional freedom.
+- K_m(t), the paper's own form: both meshes periodic in time (`phase: {{frequency}}`), stage 1 at w_e and
+  stage 2 at {ratio:.6g} w_e (its rigid-rolling share, from the file's initial speeds), the rotor
+  torque-driven as in the model file, so it keeps its freedom and the mean speed no longer sets the
+  excitation.
+
+### First pair (stage 1)
+
+{section("first")}
+### Second pair (stage 2; the paper: periodic 0.40-0.52, 0.70-1.02 and above 1.08, chaotic 0.53-0.70)
+
+{section("second")}
+The second pair's teeth leave the drive flank at most {rep.numbers['table2_second_pair_max_off_flank']:.3f}
+of the time anywhere in these two sweeps: the stage-2 mesh (its stiffness from the geometry that gives
+table 1's kappa_2 and f0_2, docs/models/ev_two_stage.md) keeps contact; where the paper finds chaos
+(0.53-0.70) both forms give periodic responses here, and the irregular points found elsewhere (0-1 K
+near 1) arise without stage-2 contact loss. w_e is read here as the paper writes it for both pairs, the motor's excitation frequency
+(the stage-1 mesh; stage 2 then meshes at w_e / 3); read as the second pair's own mesh frequency, its
+intervals would sit at three times these motor speeds, which are not swept.
+
+### Damping study
+
+At w_e = {w_d} (inside the paper's unstable 0.32-0.48), speed prescribed: stage-1 damping ratio zeta_1
 set through the line coefficient 2 zeta_1 (paper: 0.03 -> 0.13 takes the chaotic response to periodic):
 
 | zeta_1 | verdict | period | 0-1 K | reason |
@@ -692,8 +759,19 @@ set through the line coefficient 2 zeta_1 (paper: 0.03 -> 0.13 takes the chaotic
 Which of these are robust: the verdicts and periods of periodic points, and the contact fractions;
 the chaotic points' Poincare clouds, K values near 0.5 and the exact interval edges depend on the
 machine (a table-2 row rerun elsewhere gave other spreads) and on the sweep's step.
-The second pair's intervals (0.40-1.08) are not swept here.
 """)
+
+
+def _ev_time_periodic_sweep(data, source, ws, ratio, mesh, steps, client, progress):
+    """Table 2's sweep in the paper's form: meshes with ``phase: {frequency}`` (stage 1 at w_e, stage 2 at
+    ``ratio`` w_e), the rotor torque-driven; analysed on ``mesh`` at ``steps`` per its period."""
+    import copy
+    timed = copy.deepcopy(data)
+    for m in timed["meshes"]:
+        m["phase"] = {"frequency": 1.0}                    # set per point: the parameter and its link
+    st = SweepSettings("meshes[stage1].phase.frequency", tuple(float(w) for w in ws), "both", True, 300, 100, steps,
+                       mesh=mesh, linked=(("meshes[stage2].phase.frequency", (0.0, 10.0), (0.0, 10.0 * ratio)),))
+    return run_sweep(timed, source, st, client=client, progress=progress)
 
 
 # -- AMT two-speed --------------------------------------------------------------------------------------------
