@@ -1,6 +1,6 @@
 """Sweep benchmark: a 400-point amt_two_speed sweep, serial and on a 2-worker local Dask cluster.
 
-    .venv/bin/python bench/bench_sweep.py [--points 400] [--workers 2]
+    .venv/bin/python bench/bench_sweep.py [--points 400] [--workers 2] [--repeat 1]
 
 The sweep: the motor speed prescribed (drives[motor].mode = speed) at 400 values from 3000 to
 12000 rpm, every point independent (from rigid rolling at its speed), 300 mesh periods of
@@ -53,7 +53,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=400)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="also time serial and Dask this many times more, alternating, and print the spread")
     args = ap.parse_args()
+    if args.repeat < 1 or args.points < 2 or args.workers < 1:
+        ap.error("--points >= 2, --workers >= 1 and --repeat >= 1 expected")
     from distributed import Client
     data, source = model_data("amt_two_speed")
     speeds = tuple(np.linspace(3000, 12000, args.points) * RPM)
@@ -100,11 +104,27 @@ def main() -> int:
     for p in serial.points:
         verdicts[p.reason.split(":")[0].split(",")[0]] = verdicts.get(p.reason.split(":")[0].split(",")[0], 0) + 1
     print(f"  regimes found: {dict(sorted(verdicts.items(), key=lambda kv: -kv[1]))}")
+    ratios = [t_serial / t_dask]
+    if args.repeat > 1:
+        # the same two runs again, alternating, on one cluster: on a shared VM the per-run figure
+        # moves by +-10 % (the CPU time of identical work does), so the spread is what to compare
+        with local_cluster(args.workers) as cluster, Client(cluster) as client:
+            client.run(_warm, data, source, settings)
+            for _ in range(args.repeat - 1):
+                t0 = time.perf_counter()
+                run_sweep(data, source, settings)
+                t_s = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                run_sweep(data, source, settings, client=client)
+                ratios.append(t_s / (time.perf_counter() - t0))
+        print(f"  speed-up over {len(ratios)} runs: median {float(np.median(ratios)):.2f} x, "
+              f"min {min(ratios):.2f}, max {max(ratios):.2f} ({', '.join(f'{r:.2f}' for r in ratios)})")
     met_time = total < 60
-    met_speed = t_serial / t_dask >= 1.7
+    speedup = float(np.median(ratios))
+    met_speed = speedup >= 1.7
     print(f"  target < 60 s on {args.workers} workers: {'met' if met_time else 'NOT MET'} "
           f"({total:.1f} s with start-up); target speed-up >= 1.7: {'met' if met_speed else 'NOT MET'} "
-          f"({t_serial / t_dask:.2f} x)")
+          f"({speedup:.2f} x{', the median' if len(ratios) > 1 else ''})")
     print(f"  load average after: {os.getloadavg()[0]:.2f}")
     return 0 if same else 1
 
