@@ -258,14 +258,22 @@ def _plot_hypoid_continuation(results, labels, path, backlash_um=75.0):
                 ax.plot(r["kmh"], np.where(r["stable"], amp, np.nan), "-", color=color, lw=1.1)
                 ax.plot(r["kmh"], np.where(~r["stable"], amp, np.nan), "--", color=color, lw=1.1)
             ax.plot([], [], "-", color=color, label=f"from {'40' if key == 'up' else '140'} km/h")
-        ax.axhline(backlash_um, color="k", lw=0.6)
-        ax.set_title(lab, fontsize=9)
-        ax.set_xlabel("cruising speed (km/h)")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("DTE max / min (um); line: b")
+        _speed_panel(ax, lab, backlash_um)
+    _save_panels(plt, fig, axes, path, "DTE max / min (um); line: b",
+                 "hypoid_axle: continuation in the reduced form (eq. 23), solid stable, dashed unstable", 9)
+
+
+def _speed_panel(ax, label, backlash_um):
+    ax.axhline(backlash_um, color="k", lw=0.6)
+    ax.set_title(label, fontsize=9)
+    ax.set_xlabel("cruising speed (km/h)")
+    ax.grid(alpha=0.3)
+
+
+def _save_panels(plt, fig, axes, path, ylabel, title, fontsize):
+    axes[0][0].set_ylabel(ylabel)
     axes[0][0].legend(fontsize=6)
-    fig.suptitle("hypoid_axle: continuation in the reduced form (eq. 23), solid stable, dashed unstable",
-                 fontsize=9)
+    fig.suptitle(title, fontsize=fontsize)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -280,16 +288,8 @@ def _plot_hypoid(tables, labels, path, title, backlash_um=75.0):
         ax.plot(tab["up"]["kmh"], tab["up"]["dte_min_um"], "-", color="tab:blue", lw=0.7, label="up: min")
         ax.plot(tab["down"]["kmh"], tab["down"]["dte_max_um"], "--", color="tab:red", lw=1.2, label="down: max")
         ax.plot(tab["down"]["kmh"], tab["down"]["dte_min_um"], "--", color="tab:red", lw=0.7, label="down: min")
-        ax.axhline(backlash_um, color="k", lw=0.6)
-        ax.set_title(lab, fontsize=9)
-        ax.set_xlabel("cruising speed (km/h)")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("DTE (um); line: half backlash")
-    axes[0][0].legend(fontsize=6)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+        _speed_panel(ax, lab, backlash_um)
+    _save_panels(plt, fig, axes, path, "DTE (um); line: half backlash", title, 10)
 
 
 def _continuation_row(z: float, c: dict) -> str:
@@ -743,9 +743,10 @@ The second pair's teeth leave the drive flank at most {rep.numbers['table2_secon
 of the time anywhere in these two sweeps: the stage-2 mesh (its stiffness from the geometry that gives
 table 1's kappa_2 and f0_2, docs/models/ev_two_stage.md) keeps contact; where the paper finds chaos
 (0.53-0.70) both forms give periodic responses here, and the irregular points found elsewhere (0-1 K
-near 1) arise without stage-2 contact loss. w_e is read here as the paper writes it for both pairs, the motor's excitation frequency
-(the stage-1 mesh; stage 2 then meshes at w_e / 3); read as the second pair's own mesh frequency, its
-intervals would sit at three times these motor speeds, which are not swept.
+near 1) arise without stage-2 contact loss. w_e is read here as the paper writes it for both pairs,
+the motor's excitation frequency (the stage-1 mesh; stage 2 then meshes at w_e / 3); read as the
+second pair's own mesh frequency, its intervals would sit at three times these motor speeds, which
+are not swept.
 
 ### Damping study
 
