@@ -640,7 +640,7 @@ def _ev_rows(ws, spans, speed_runs, time_runs):
         off = pu.contact_fraction[1] + pu.contact_fraction[2]
         return (f"{both(pu, pd)} | {pu.period} / {pd.period} | {pu.zero_one_k:.2f} / {pd.zero_one_k:.2f} | "
                 f"{off:.2f}")
-    lines, counts = [], {"speed": [0, 0], "time": [0, 0]}
+    lines, counts = [], {"speed": [0, 0, 0], "time": [0, 0, 0]}    # both agree, one agrees, directions differ
     for w in ws:
         w = round(float(w), 4)
         ref = _ev_paper(spans, w)
@@ -650,6 +650,7 @@ def _ev_rows(ws, spans, speed_runs, time_runs):
             verdicts = (VERDICTS[pu.verdict], VERDICTS[pd.verdict])
             counts[form][0] += int(ref != "-" and verdicts[0] == verdicts[1] == ref)
             counts[form][1] += int(ref != "-" and ref in verdicts)
+            counts[form][2] += int(verdicts[0] != verdicts[1])
             row.append(cells(pu, pd))
         lines.append("| " + " | ".join(row) + " |")
     return lines, counts, sum(1 for w in ws if _ev_paper(spans, round(float(w), 4)) != "-")
@@ -710,7 +711,10 @@ def _ev_table2(rep, data, source, out, client, progress, quick):
 
 Where the paper classifies the point ({n_ref} points): speed prescribed, both directions agree with
 table 2 at {counts['speed'][0]}, at least one direction at {counts['speed'][1]}; K_m(t) with the rotor
-torque-driven, both at {counts['time'][0]}, at least one at {counts['time'][1]}.
+torque-driven, both at {counts['time'][0]}, at least one at {counts['time'][1]}. The two directions
+differ at {counts['speed'][2]} (speed prescribed) and {counts['time'][2]} (K_m(t)) of the {len(ws)} speeds:
+there a stable and an unstable response coexist, and which one a run finds depends on where it comes
+from, which a table of one verdict per speed cannot show.
 
 ![{pair} pair, speed prescribed]({name}.png)
 
