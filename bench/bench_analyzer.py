@@ -40,6 +40,7 @@ from gear_dynamics.analysis.zero_one_test import zero_one_test  # noqa: E402
 from gear_dynamics.io.config_loader import load_yaml  # noqa: E402
 from gear_dynamics.io.models import load_model_spec, resolve_model_path  # noqa: E402
 from gear_dynamics.model import RK4, Simulator, compile_model, parse_model  # noqa: E402
+from gear_dynamics.model.timing import scale_to_speed  # noqa: E402
 
 HOP_S = 0.2            # the node's default hop (config/mesh_analyzer.yaml)
 WINDOW_S = 0.5
@@ -53,8 +54,7 @@ def amt_window(rpm):
     spec = load_model_spec("amt_two_speed").with_drive("motor", "speed", w)
     model = compile_model(spec)
     y0 = model.initial_state()
-    i = model.n_dof + spec.dof_index("input.theta")
-    y0[model.n_dof:2 * model.n_dof] *= w / y0[i]
+    scale_to_speed(model, y0, "input.theta", w)
     decimation = math.ceil(SAMPLE_PERIOD / 5e-6)          # RK4 step 5e-6 s, the sample period a multiple
     sim = Simulator(model, RK4(SAMPLE_PERIOD / decimation), sample_period=SAMPLE_PERIOD)
     st = sim.initial_state(y0)

@@ -224,12 +224,13 @@ def amt_run_up_1940_1960():
     """amt_two_speed held at 1940 rpm for 1 s, then run up at 10 rpm/s for 2 s (kinematic drive)."""
     from gear_dynamics.io.models import load_model_spec
     from gear_dynamics.model import RK4, Simulator, compile_model
+    from gear_dynamics.model.timing import scale_to_speed
     rpm, dt = 2 * math.pi / 60, 5e-5
     w0 = 1940 * rpm
     spec = load_model_spec("amt_two_speed").with_drive("motor", "speed", w0)
     m = compile_model(spec)
     y0 = m.initial_state()
-    y0[m.n_dof:2 * m.n_dof] *= w0 / y0[m.n_dof + spec.dof_index("input.theta")]
+    scale_to_speed(m, y0, "input.theta", w0)
     sim = Simulator(m, RK4(dt / 4), sample_period=dt)
     st = sim.initial_state(y0)
     held = sim.advance(st, 1.0).mesh("first")

@@ -22,6 +22,7 @@ from gear_dynamics.analysis.stability_map import RAD_S_PER_RPM, Band, StabilityM
 from gear_dynamics.io.config_loader import load_yaml
 from gear_dynamics.io.models import load_model_spec, resolve_model_path
 from gear_dynamics.model import RK4, Simulator, compile_model, parse_model
+from gear_dynamics.model.timing import scale_to_speed
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, status_level
 
@@ -53,7 +54,7 @@ def amt_run_up(rpm0=6000.0, rpm1=6300.0, seconds=1.0, sample_period=2e-5):
     spec = load_model_spec("amt_two_speed").with_drive("motor", "speed", w0)
     model = compile_model(spec)
     y0 = model.initial_state()
-    y0[model.n_dof:2 * model.n_dof] *= w0 / y0[model.n_dof + spec.dof_index("input.theta")]
+    scale_to_speed(model, y0, "input.theta", w0)
     sim = Simulator(model, RK4(sample_period / 4), sample_period=sample_period)
     state = sim.initial_state(y0)
     sim.advance(state, 0.2)

@@ -144,18 +144,13 @@ def _start_state(sim, spec, carried, w_new):
 
 
 def _scale_to_speed_drive(model, state) -> None:
-    """Scale every initial velocity by (speed drive value / its DOF's initial velocity).
-
-    A model's initial conditions are rigid rolling at one speed (the reference models are); a sweep
-    of the prescribed speed then starts each point rolling rigidly at its own speed instead of with
-    the drive DOF alone jumped to it (an impulsive start that excites the stiff bearing modes).
-    """
-    spec, n = model.spec, model.n_dof
-    for d in spec.drives:
+    """A fresh sweep point starts rolling rigidly at its speed drive's value (timing.scale_to_speed),
+    not with the drive DOF alone jumped to it."""
+    from gear_dynamics.model.timing import scale_to_speed
+    for d in model.spec.drives:
         if d.mode == "speed":
-            v0 = state.y[n + spec.dof_index(d.dof)]
-            if v0 != 0 and math.isfinite(d.value):
-                state.y[n:2 * n] *= d.value / v0
+            if math.isfinite(d.value):
+                scale_to_speed(model, state.y, d.dof, d.value)
             return
 
 

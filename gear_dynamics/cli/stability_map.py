@@ -58,17 +58,14 @@ def classify_speed(spec, drive: str, mesh: str, speed: float, discard: float, wi
     from gear_dynamics.analysis.window_analysis import analyze_window
     from gear_dynamics.model import Simulator, compile_model
     from gear_dynamics.model.solvers import solver_for
-    from gear_dynamics.model.timing import step_for_mesh
+    from gear_dynamics.model.timing import scale_to_speed, step_for_mesh
 
     kin = spec.with_drive(drive, "speed", speed)
     model = compile_model(kin)
     y0 = model.initial_state()
     d = next(x for x in kin.drives if x.name == drive)
-    w0 = y0[model.n_dof + kin.dof_index(d.dof)]
-    if w0 != 0:
-        y0[model.n_dof:2 * model.n_dof] *= speed / w0
-    else:
-        y0[model.n_dof + kin.dof_index(d.dof)] = speed
+    if not scale_to_speed(model, y0, d.dof, speed):
+        y0[model.n_dof + kin.dof_index(d.dof)] = speed      # the file starts at rest: the drive DOF alone
     dt = min(step_for_mesh(model, steps_per_mesh_period, y=y0), max_dt)
     solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt}, source="stability-map",
                                 names={"dt": "RK4 step (--steps-per-mesh-period, --max-dt)"})

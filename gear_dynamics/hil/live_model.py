@@ -33,6 +33,7 @@ from gear_dynamics.hil.drive_input import DriveInput, DriveTarget
 from gear_dynamics.model import Simulator, compile_model
 from gear_dynamics.model.compiled import Actuator
 from gear_dynamics.model.solvers import solver_for
+from gear_dynamics.model.timing import scale_to_speed
 
 DAMPING, BRAKE = "damping", "brake"     # actuator names
 MODES = ("speed", "torque")
@@ -159,7 +160,6 @@ class LiveModel:
             raise ConfigError(cfg.source, "motor_drive", cfg.motor_drive,
                               "a drive of model " + spec.name + ": " + (", ".join(names) or "(none)"))
         drive = spec.drives[names.index(cfg.motor_drive)]
-        self.file_motor_speed = spec.initial_velocity.get(drive.dof, 0.0)
         if cfg.drive_mode == "speed":
             spec = spec.with_drive(cfg.motor_drive, "speed", 0.0)
         actuators = []
@@ -223,8 +223,7 @@ class LiveModel:
         sim = self._simulator(self._dt_max(initial_speed))
         y = self.model.initial_state()
         n = self.model.n_dof
-        if self.file_motor_speed != 0:
-            y[n:2 * n] *= initial_speed / self.file_motor_speed
+        scale_to_speed(self.model, y, self.spec.dof_names[self.motor_dof], initial_speed)
         drive = {}
         if self.cfg.drive_mode == "speed":
             y[n + self.motor_dof] = initial_speed

@@ -1,4 +1,4 @@
-"""Mesh periods and step sizes from a model's state and drive inputs."""
+"""Mesh periods and step sizes from a model's state and drive inputs, and a state rolled at another speed."""
 from __future__ import annotations
 
 import math
@@ -42,3 +42,19 @@ def step_for_mesh(model: CompiledModel, steps_per_mesh_period: int, y=None, driv
         raise ModelAtRestError("cannot derive a step from the mesh period: the model is at rest "
                          "(give an explicit dt, or an initial/drive speed)")
     return 2.0 * math.pi / w / steps_per_mesh_period
+
+
+def scale_to_speed(model: CompiledModel, y: np.ndarray, dof: str, speed: float) -> bool:
+    """Scale the velocities of state ``y`` in place so that ``dof`` turns at ``speed``.
+
+    A model's initial conditions are rigid rolling at one speed (the reference models' are):
+    scaled together they roll rigidly at the new speed, where setting the one DOF alone would
+    start with an impact that excites the stiff modes. Returns False, ``y`` unchanged, when
+    ``dof`` is at rest in ``y`` (there is no rolling to scale).
+    """
+    n = model.n_dof
+    v0 = y[n + model.spec.dof_index(dof)]
+    if v0 == 0:
+        return False
+    y[n:2 * n] *= speed / v0
+    return True
