@@ -257,10 +257,11 @@ def plan(settings: SweepSettings, n_chunks: int = 1) -> list:
 def local_cluster(n_workers: int):
     """A loopback-only LocalCluster of worker processes (no dashboard), one thread each.
 
-    Two of Dask's worker defaults are turned off, as they cost a sweep CPU and give it nothing:
-    its MALLOC_TRIM_THRESHOLD_ (set, it turns off glibc's dynamic mmap threshold, so every
-    point's sample arrays are mapped and zeroed anew: +9 % CPU on a serial amt_two_speed sweep)
-    and the statistical profiler (a thread sampling the stack every 10 ms).
+    Two of Dask's worker defaults are turned off, as they give a sweep nothing: its
+    MALLOC_TRIM_THRESHOLD_ (set, it turns off glibc's dynamic mmap threshold, so every point's
+    sample arrays are mapped and zeroed anew; bench_sweep's serial run with it set took 6 % more
+    and 2 % less time in two comparisons, within the machine's noise) and the statistical
+    profiler (a thread sampling the stack every 10 ms).
     """
     import dask
     from distributed import LocalCluster

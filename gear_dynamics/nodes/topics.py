@@ -9,8 +9,9 @@ The state depth is also what a crashed subscriber costs the others. A reader kil
 goodbye (SIGKILL, a crash) acknowledges nothing until Fast DDS drops it, seconds later; once
 the writer's history is full of blocks the dead reader never acknowledged, delivery to every
 live reader pauses until then. At depth 200 (2 s of the two-mesh amt_two_speed stream) the
-pause began 2.1 to 2.6 s after the kill and lasted 2.8 s or outlasted the 10 s watched, in 4 of
-5 runs (both transports, shared memory and UDPv4); at depth 1000 (10 s) none of 8 runs paused,
+pause began 2.1 to 2.6 s after the kill and lasted 2.8 s or outlasted the 10 s watched, in 6 of
+9 runs over two invocations (both transports, shared memory and UDPv4); at depth 1000 (10 s)
+none of 8 runs paused,
 watched for 10 and 25 s (bench/bench_subscriber_kill.py --busy, one core kept busy), and the
 killed-subscriber test saw one pause of 1.02 s in its runs. A block is ~20 KB serialised, so the
 depth can cost the writer ~20 MB.
