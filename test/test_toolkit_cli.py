@@ -157,9 +157,9 @@ def test_multiscale_cli_peaks_follow_the_averaged_equations(tmp_path, capsys):
 def test_reproduce_ev_two_stage_writes_its_document_with_the_computed_numbers(tmp_path, capsys, monkeypatch):
     """The multiple-scales part of the EV document (the 30-DOF table-2 sweep, minutes long, is left out here:
     the sweep machinery it uses is tested in test_toolkit_sweep.py)."""
-    import gear_dynamics.analysis.reproduce as reproduce
+    import gear_dynamics.analysis.reproduce.ev_two_stage as ev_two_stage
     from gear_dynamics.analysis.multiscale import PrimaryResonance
-    monkeypatch.setattr(reproduce, "_ev_table2", lambda *a, **k: None)
+    monkeypatch.setattr(ev_two_stage, "_ev_table2", lambda *a, **k: None)
     rc, s, _ = _run(capsys, ["reproduce", "ev-two-stage", "--output-dir", str(tmp_path), "--workers", "0",
                              "--quiet", "--json"])
     assert rc == 0

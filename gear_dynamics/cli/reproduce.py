@@ -5,7 +5,7 @@
     gear-dynamics reproduce amt-two-speed --workers 2 --quick
 
 NAME is hypoid-axle, ev-two-stage or amt-two-speed. The document states the paper's numbers and
-ours side by side, and where and why they differ (gear_dynamics/analysis/reproduce.py).
+ours side by side, and where and why they differ (gear_dynamics/analysis/reproduce/, one module per paper).
 """
 from __future__ import annotations
 

@@ -1,0 +1,427 @@
+"""``reproduce hypoid-axle``: Karagiannis & Theodossiades 2014, the hypoid axle pair's studies."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gear_dynamics.analysis.model_path import compiled_with, model_data
+from gear_dynamics.analysis.reproduce.report import Report, bands, figure, fmt_bands
+from gear_dynamics.analysis.sweep import SweepSettings, run_sweep
+
+
+def _row(label, tab) -> str:
+    """| label | coexisting | impacts up | impacts down | max DTE | min DTE | of one sweep table."""
+    mx = max(tab["up"]["dte_max_um"].max(), tab["down"]["dte_max_um"].max())
+    mn = min(tab["up"]["dte_min_um"].min(), tab["down"]["dte_min_um"].min())
+    return (f"| {label} | {fmt_bands(tab['coexisting'], 'km/h')} | {fmt_bands(tab['ssi_up'], 'km/h')} | "
+            f"{fmt_bands(tab['ssi_down'], 'km/h')} | {mx:.1f} | {mn:.1f} |")
+
+
+
+HYPOID_PAPER = {
+    "coexisting_kmh": (59, 94),          # section 3.1: "a region of multiple coexisting solutions ... 59 to 94kph"
+    "broadband_kmh": (59, 131),          # "a vehicle speed span from 59 to 131kph ... (81 to 295Nm)"
+    "mesh_hz": (308, 681),
+    "stability_loss_kmh": 57,            # section 3.2: "stability is lost under deceleration at 57kph"
+}
+
+
+def _hypoid_vehicle(data):
+    from gear_dynamics.model.road_load import Vehicle
+    road = next(ld for ld in data["loads"] if ld["type"] == "road_load")
+    mesh = data["meshes"][0]
+    return Vehicle(**{**road["vehicle"], "ratio": mesh["teeth_gear"] / mesh["teeth_pinion"]})
+
+
+def _hypoid_forms(data, source):
+    """Integral (eq. 5) and conventional (eq. 9) DTE at the default 62.4 km/h torque, from rest."""
+    from gear_dynamics.model import Simulator
+    from gear_dynamics.model.energy import energy_balance
+    from gear_dynamics.model.solvers import solver_for
+    rows = {}
+    mesh = data["meshes"][0]
+    ratio = mesh["teeth_gear"] / mesh["teeth_pinion"]
+    conjugate = float(mesh["contact_radius_pinion"]["harmonics"][0]["sin"]) * ratio
+    cases = {"integral": {"meshes[0].dte_form": "integral"},
+             "conventional": {"meshes[0].dte_form": "conventional"},
+             "conventional_conjugate": {"meshes[0].dte_form": "conventional",
+                                        "meshes[0].contact_radius_gear.harmonics[0].sin": conjugate}}
+    for form, values in cases.items():
+        model = compiled_with(data, source, values)
+        dt = float(model.spec.solver["dt"])
+        # the model file's own step, through the registry (which checks each sample period is a multiple)
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt * 16},
+                                    source=f"{source} ({form} DTE form)")
+        sim = Simulator(model, solver, sample_period=sample)
+        state = sim.initial_state()
+        transient = sim.advance(state, 160 * 128 * dt)                 # 160 mesh periods at 62.4 km/h
+        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": dt},
+                                    source=f"{source} ({form} DTE form)")
+        rec = Simulator(model, solver, sample_period=sample).advance(state, 100 * 128 * dt)
+        ms = rec.mesh("hypoid")
+        states = np.vstack([transient.states, rec.states])
+        times = np.concatenate([transient.time, rec.time])
+        eb = energy_balance(model, states, times, 0.0)
+        rows[form] = {"dte_mean_um": 1e6 * ms.dte.mean(), "dte_pp_um": 1e6 * np.ptp(ms.dte),
+                      "dte_min_um": 1e6 * ms.dte.min(), "separated": float(np.mean(ms.contact == 0)),
+                      "pinion_rpm": float(ms.pinion_speed.mean() * 30 / math.pi),
+                      "energy_deviation": eb.max_deviation}
+    return rows
+
+
+def _hypoid_sweep(data, source, speeds, vehicle, client, progress, overrides=(), linked=(), steps=128,
+                  transient=300, record=100):
+    from gear_dynamics.model.road_load import steady_torque
+    torques = tuple(float(steady_torque(vehicle, v)) for v in speeds)
+    settings = SweepSettings("drives[pinion_torque].value", torques, "both", True, transient, record, steps,
+                             overrides=tuple(overrides), linked=tuple(linked))
+    res = run_sweep(data, source, settings, client=client, progress=progress)
+    by_t = dict(zip(torques, speeds))
+    return res, by_t
+
+
+def _branch_table(res, by_t):
+    """Per direction: speeds, max DTE, regime name; coexistence where the directions differ."""
+    from gear_dynamics.analysis.contact_regime import REGIME_NAMES
+    out = {}
+    for sign, key in ((1, "up"), (-1, "down")):
+        pts = sorted(res.direction(sign), key=lambda p: p.value)
+        out[key] = {"kmh": np.array([by_t[p.value] for p in pts]),
+                    "dte_max_um": np.array([1e6 * p.dte_max for p in pts]),
+                    "dte_min_um": np.array([1e6 * p.dte_min for p in pts]),
+                    "regime": [REGIME_NAMES.get(p.regime, "?") for p in pts],
+                    "period": [p.period for p in pts],
+                    "mesh_hz": np.array([p.mesh_frequency / (2 * math.pi) for p in pts])}
+    up, down = out["up"], out["down"]
+    differ = [(ru != rd) or abs(a - b) > 0.1 * max(a, b)
+              for ru, rd, a, b in zip(up["regime"], down["regime"], up["dte_max_um"], down["dte_max_um"])]
+    out["coexisting"] = bands(up["kmh"], differ)
+    out["ssi_up"] = bands(up["kmh"], [r != "NI" for r in up["regime"]])
+    out["ssi_down"] = bands(down["kmh"], [r != "NI" for r in down["regime"]])
+    return out
+
+
+def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128) -> dict:
+    """The paper's continuation (section 3.2) in its reduced form, eq. 23: the mesh phase N_p phi_p
+    replaced by w_mesh t (``phase: {frequency}``, linked to the pinion torque through the steady
+    speed), both gears free and torque-driven as before. Two branches: up from 40 km/h and down
+    from 140 km/h (shooting + pseudo-arclength, Floquet multipliers from the monodromy)."""
+    import copy
+
+    from gear_dynamics.analysis.continuation import ContinuationError, continue_branch
+    from gear_dynamics.analysis.floquet import ModelFlow
+    from gear_dynamics.model.road_load import steady_torque
+    reduced = copy.deepcopy(data)
+    reduced["meshes"][0]["phase"] = {"frequency": 1.0}          # set per point by the link below
+    kmh = np.linspace(30.0, 150.0, 241)
+    torque = np.array([steady_torque(vehicle, v) for v in kmh])
+    w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(data["meshes"][0]["teeth_pinion"])
+    flow = ModelFlow(reduced, source, "drives[pinion_torque].value", steps_per_period=steps,
+                     overrides={"meshes[0].damping.ratio": zeta},
+                     linked=[("meshes[0].phase.frequency", torque, w_mesh)])
+    b = float(data["meshes"][0]["backlash_half"])
+    out = {"state": list(flow.state_names)}
+    for key, a, z in (("up", 40.0, 140.0), ("down", 140.0, 40.0)):
+        t0, t1 = steady_torque(vehicle, a), steady_torque(vehicle, z)
+        try:
+            br = continue_branch(flow, flow.initial(t0), t0, t1, ds=0.02, ds_max=0.1, max_points=600, settle=400)
+        except ContinuationError as err:
+            out[key] = {"error": str(err)}
+            continue
+        rng = np.array([flow.dte_range(q.x, q.p) for q in br.points])
+        v = np.interp(br.p, torque, kmh)
+        st = br.stable
+        ssi = rng[:, 1] < b                                     # the orbit leaves the drive flank
+        out[key] = {"branch": br, "kmh": v, "dte_max_um": 1e6 * rng[:, 0], "dte_min_um": 1e6 * rng[:, 1],
+                    "stable": st, "ssi": ssi,
+                    "bifurcations": [(bf.kind, float(np.interp(bf.p, torque, kmh))) for bf in br.bifurcations],
+                    "end_kmh": float(v[-1])}
+    up, down = out.get("up", {}), out.get("down", {})
+    # the no-impact branch, followed up, holds to its last orbit before the first impacting or
+    # unstable one; the impacting branch, followed down, is stable down to its slowest stable orbit
+    ni_end = ssi_low = band = None
+    if "kmh" in up:
+        lost = np.flatnonzero(up["ssi"] | ~up["stable"])
+        if not len(lost):
+            ni_end = float(up["kmh"].max())
+        elif lost[0] > 0:
+            ni_end = float(up["kmh"][lost[0] - 1])
+    if "kmh" in down and np.any(down["stable"] & down["ssi"]):
+        ssi_low = float(down["kmh"][down["stable"] & down["ssi"]].min())
+    if ni_end is not None and ssi_low is not None and ssi_low < ni_end:
+        band = (round(ssi_low, 1), round(ni_end, 1))
+    out.update(ni_end=ni_end, ssi_low=ssi_low, coexisting=band)
+    return out
+
+
+def _plot_hypoid_continuation(results, labels, path, backlash_um=75.0):
+    plt, path = figure(path)
+    n = len(results)
+    fig, axes = plt.subplots(1, n, figsize=(max(6.0, 3.4 * n), 3.5), dpi=100, squeeze=False, sharey=True)
+    for ax, res, lab in zip(axes[0], results, labels):
+        for key, color in (("up", "tab:blue"), ("down", "tab:red")):
+            r = res.get(key, {})
+            if "kmh" not in r:
+                continue
+            for amp in (r["dte_max_um"], r["dte_min_um"]):
+                ax.plot(r["kmh"], np.where(r["stable"], amp, np.nan), "-", color=color, lw=1.1)
+                ax.plot(r["kmh"], np.where(~r["stable"], amp, np.nan), "--", color=color, lw=1.1)
+            ax.plot([], [], "-", color=color, label=f"from {'40' if key == 'up' else '140'} km/h")
+        _speed_panel(ax, lab, backlash_um)
+    _save_panels(plt, fig, axes, path, "DTE max / min (um); line: b",
+                 "hypoid_axle: continuation in the reduced form (eq. 23), solid stable, dashed unstable", 9)
+
+
+def _speed_panel(ax, label, backlash_um):
+    ax.axhline(backlash_um, color="k", lw=0.6)
+    ax.set_title(label, fontsize=9)
+    ax.set_xlabel("cruising speed (km/h)")
+    ax.grid(alpha=0.3)
+
+
+def _save_panels(plt, fig, axes, path, ylabel, title, fontsize):
+    axes[0][0].set_ylabel(ylabel)
+    axes[0][0].legend(fontsize=6)
+    fig.suptitle(title, fontsize=fontsize)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _plot_hypoid(tables, labels, path, title, backlash_um=75.0):
+    plt, path = figure(path)
+    n = len(tables)
+    fig, axes = plt.subplots(1, n, figsize=(max(6.0, 4.2 * n), 3.6), dpi=100, squeeze=False, sharey=True)
+    for ax, tab, lab in zip(axes[0], tables, labels):
+        ax.plot(tab["up"]["kmh"], tab["up"]["dte_max_um"], "-", color="tab:blue", lw=1.2, label="up: max")
+        ax.plot(tab["up"]["kmh"], tab["up"]["dte_min_um"], "-", color="tab:blue", lw=0.7, label="up: min")
+        ax.plot(tab["down"]["kmh"], tab["down"]["dte_max_um"], "--", color="tab:red", lw=1.2, label="down: max")
+        ax.plot(tab["down"]["kmh"], tab["down"]["dte_min_um"], "--", color="tab:red", lw=0.7, label="down: min")
+        _speed_panel(ax, lab, backlash_um)
+    _save_panels(plt, fig, axes, path, "DTE (um); line: half backlash", title, 10)
+
+
+def _continuation_row(z: float, c: dict) -> str:
+    up, down = c.get("up", {}), c.get("down", {})
+
+    def missing(r):
+        return f"not followed ({r.get('error', 'no branch')})"
+    if "kmh" in up:
+        ni = f"{c['ni_end']:.1f} km/h" if c["ni_end"] is not None else "impacts from the start"
+        ni += f" ({len(up['kmh'])} points, {int(up['stable'].sum())} stable)"
+    else:
+        ni = missing(up)
+    if "kmh" in down:
+        si = f"{c['ssi_low']:.1f} km/h" if c["ssi_low"] is not None else "no impacting orbit"
+        si += f" ({len(down['kmh'])} points, {int(down['stable'].sum())} stable)"
+    else:
+        si = missing(down)
+    bif = "; ".join(f"{key}: " + ", ".join(f"{k} {v:.1f}" for k, v in c[key]["bifurcations"])
+                    for key in ("up", "down") if "kmh" in c[key] and c[key]["bifurcations"]) or "none"
+    band = f"{c['coexisting'][0]:.1f}-{c['coexisting'][1]:.1f} km/h" if c["coexisting"] else "none"
+    return f"| {z:g} | {band} | {ni} | {si} | {bif} |"
+
+
+def run(out: Path, client, progress, quick) -> Report:
+    data, source = model_data("hypoid_axle")
+    vehicle = _hypoid_vehicle(data)
+    rep = Report("hypoid-axle",
+                 "Hypoid axle pair (Karagiannis & Theodossiades 2014): the paper's studies with our engine")
+    step = 5.0 if quick else 2.5
+    speeds = tuple(np.arange(40.0, 140.0 + 1e-9, step))
+
+    # 1. integral against conventional DTE, energy balance
+    forms = _hypoid_forms(data, source)
+    rep.numbers["forms"] = forms
+    fi, fc, fj = forms["integral"], forms["conventional"], forms["conventional_conjugate"]
+    rj = float(data["meshes"][0]["contact_radius_gear"]["harmonics"][0]["sin"])
+    rep.add("Integral against conventional DTE, energy balance (section 2, Figs. 3-4)", f"""
+At the paper's operating point (62.4 km/h, pinion torque {data['drives'][0]['value']} N m), from rest,
+RK4 at the model's step, the last 100 mesh periods of a 260-period run. Third column: the conventional
+form with conjugate contact radii (R_g1 = R_p1 N_g / N_p instead of the model's {rj:.4g} m), the
+control case of docs/models/hypoid_axle.md.
+
+| | integral form (eq. 5) | conventional form (eq. 9) | conventional, conjugate radii |
+|---|---|---|---|
+| pinion speed (rpm; paper 1497) | {fi['pinion_rpm']:.1f} | {fc['pinion_rpm']:.1f} | {fj['pinion_rpm']:.1f} |
+| DTE mean (um) | {fi['dte_mean_um']:.2f} | {fc['dte_mean_um']:.5g} | {fj['dte_mean_um']:.2f} |
+| DTE peak-to-peak (um) | {fi['dte_pp_um']:.2f} | {fc['dte_pp_um']:.5g} | {fj['dte_pp_um']:.2f} |
+| DTE minimum (um; half backlash 75) | {fi['dte_min_um']:.2f} | {fc['dte_min_um']:.5g} | {fj['dte_min_um']:.2f} |
+| fraction of time separated | {fi['separated']:.3f} | {fc['separated']:.3f} | {fj['separated']:.3f} |
+| energy balance max abs(ratio - 1), eq. 13 | {fi['energy_deviation']:.2e} | {fc['energy_deviation']:.2e} | {
+fj['energy_deviation']:.2e} |
+
+Paper: the conventional form gives unbounded solutions and *violates the energy conservation principle*
+(Fig. 3), the integral form keeps the balance (Fig. 4(d)). Ours: the same. The conventional form carries
+the term (R_p1 - R_g1 N_p / N_g) sin(Phi) phi_p, which grows with the absolute pinion angle, so with the
+model's non-conjugate radii its DTE wanders over millimetres and the flanks alternate (that column's
+numbers depend on the run length and would change on another machine: the motion is unbounded and
+sensitive to the last bit; only "unbounded, energy balance lost" is robust); with conjugate
+radii it stays bounded, close to the integral form, and its energy balance is still worse (the
+R'(Phi) phi terms of x' do work that no body receives). The integral form's residual imbalance is the
+RK4 step's.
+""")
+
+    # 2. speed sweeps up and down
+    res, by_t = _hypoid_sweep(data, source, speeds, vehicle, client, progress)
+    base = _branch_table(res, by_t)
+    _plot_hypoid([base], ["constant k0 (the model as it is)"], out / "hypoid_axle_sweep.png",
+                 "hypoid_axle: 40-140 km/h up (blue) and down (red), state carried")
+    rep.figures.append("hypoid_axle_sweep.png")
+    fmesh = (float(base["up"]["mesh_hz"][0]), float(base["up"]["mesh_hz"][-1]))
+    rep.numbers["sweep"] = {"coexisting_kmh": base["coexisting"], "impacts_up": base["ssi_up"],
+                            "impacts_down": base["ssi_down"]}
+
+    # 3. load-dependent stiffness: k0(T) = k_ref (T / T_ref)^(1/3), anchored at 118 km/h
+    from gear_dynamics.model.road_load import steady_torque
+    t_ref = steady_torque(vehicle, 118.0)
+    k_ref = float(data["meshes"][0]["stiffness"]["mean"])
+    harm = data["meshes"][0]["stiffness"]["harmonics"]
+    tq = np.array([steady_torque(vehicle, v) for v in speeds])
+    factor = (tq / t_ref) ** (1.0 / 3.0)
+    linked = [("meshes[0].stiffness.mean", tuple(tq), tuple(k_ref * factor))]
+    for j, h in enumerate(harm):
+        linked.append((f"meshes[0].stiffness.harmonics[{j}].sin", tuple(tq), tuple(float(h["sin"]) * factor)))
+    res_k, by_tk = _hypoid_sweep(data, source, speeds, vehicle, client, progress, linked=linked)
+    loaded = _branch_table(res_k, by_tk)
+    m = compiled_with(data, source)
+    ip, ig = (1.0 / m.arrays.minv[0]), (1.0 / m.arrays.minv[1])
+    rp0 = data["meshes"][0]["contact_radius_pinion"]["mean"]
+    rg0 = data["meshes"][0]["contact_radius_gear"]["mean"]
+    wn = lambda k: math.sqrt(k * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig)) / (2 * math.pi)  # noqa: E731
+    _plot_hypoid([base, loaded], ["constant k0", "k0 ~ T^(1/3) (load-dependent)"],
+                 out / "hypoid_axle_stiffness.png",
+                 "hypoid_axle: mean mesh stiffness independent of / dependent on the torque")
+    rep.figures.append("hypoid_axle_stiffness.png")
+    rep.numbers["load_dependent"] = {"coexisting_kmh": loaded["coexisting"], "impacts_up": loaded["ssi_up"],
+                                     "impacts_down": loaded["ssi_down"]}
+    rep.add("Speed sweeps 40-140 km/h, acceleration and deceleration (section 3.1, Fig. 8)", f"""
+Pinion torque at each speed from the road load (`road_load.steady_torque`, the model's vehicle at the
+pinion shaft), {len(speeds)} speeds every {step:g} km/h, 300 mesh periods of transient and 100 recorded at
+128 RK4 steps per mesh period, the state carried from speed to speed (the paper's procedure: each
+integration exports its final state to the next); the deceleration run starts from rest at 140 km/h.
+Mesh frequency {fmesh[0]:.0f}-{fmesh[1]:.0f} Hz over the range.
+
+| | paper | ours (constant k0, the model as it is) |
+|---|---|---|
+| coexisting branches (up and down differ) | 59-94 km/h | {fmt_bands(base['coexisting'], 'km/h')} |
+| impacts (SSI/DSI), acceleration | within 59-131 km/h | {fmt_bands(base['ssi_up'], 'km/h')} |
+| impacts (SSI/DSI), deceleration | down to 57 km/h (stability lost) | {fmt_bands(base['ssi_down'], 'km/h')} |
+
+![sweep](hypoid_axle_sweep.png)
+
+Why the bands differ: the model's mean mesh stiffness does not depend on the load, so its natural
+frequency stays at {wn(k_ref):.0f} Hz (chosen so that it meets the mesh frequency at 118 km/h,
+docs/models/hypoid_axle.md), while the paper's stiffness comes from loaded tooth-contact analysis and
+moves with the torque (its Fig. 7). The paper does not give k0(T).
+
+**The effect added: a load-dependent mesh stiffness.** Chosen law: Hertzian point contact,
+k0(T) = k_ref (T / T_ref)^(1/3), the harmonics scaled with it, anchored at 118 km/h (T_ref =
+{t_ref:.1f} N m, k_ref = {k_ref:.4g} N/m), set per speed point on the model file
+(`SweepSettings.linked`), so the natural frequency runs from {wn(k_ref * factor[0]):.0f} Hz at 40 km/h to
+{wn(k_ref * factor[-1]):.0f} Hz at 140 km/h.
+
+| | paper | ours, constant k0 | ours, k0 ~ T^(1/3) |
+|---|---|---|---|
+| coexisting branches | 59-94 km/h | {fmt_bands(base['coexisting'], 'km/h')} | {
+fmt_bands(loaded['coexisting'], 'km/h')} |
+| impacts, acceleration | | {fmt_bands(base['ssi_up'], 'km/h')} | {fmt_bands(loaded['ssi_up'], 'km/h')} |
+| impacts, deceleration | | {fmt_bands(base['ssi_down'], 'km/h')} | {fmt_bands(loaded['ssi_down'], 'km/h')} |
+
+![stiffness](hypoid_axle_stiffness.png)
+
+The band moves towards the paper's as far as a stiffness that falls with the load lowers the natural
+frequency at low speed; how far it moves depends on the chosen exponent and anchor (the paper's TCA
+data would fix both). These bands are robust to the machine (they are periodic responses, NI or SSI,
+not chaos); the exact edge speeds move by one grid step with the step size of the sweep.
+""")
+
+    # 4. four mesh damping values
+    zetas = (0.03, 0.05, 0.07, 0.10)
+    tabs = []
+    for z in zetas:
+        if z == 0.05:
+            tabs.append(base)
+            continue
+        r, bt = _hypoid_sweep(data, source, speeds, vehicle, client, progress,
+                              overrides=(("meshes[0].damping.ratio", z),))
+        tabs.append(_branch_table(r, bt))
+    _plot_hypoid(tabs, [f"damping ratio {z:g}" for z in zetas], out / "hypoid_axle_damping.png",
+                 "hypoid_axle: mesh damping (paper Figs. 10-11), up blue, down red")
+    rep.figures.append("hypoid_axle_damping.png")
+    rows = "\n".join(_row(f"{z:g}", t) for z, t in zip(zetas, tabs))
+    rep.numbers["damping"] = {str(z): {"coexisting_kmh": t["coexisting"]} for z, t in zip(zetas, tabs)}
+    conts = [_hypoid_continuation(data, source, vehicle, z) for z in zetas]
+    _plot_hypoid_continuation(conts, [f"damping ratio {z:g}" for z in zetas], out / "hypoid_axle_continuation.png")
+    rep.figures.append("hypoid_axle_continuation.png")
+    rep.numbers["continuation"] = {str(z): {"coexisting_kmh": c["coexisting"],
+                                            **{k: {"points": len(c[k]["kmh"]), "end_kmh": c[k]["end_kmh"],
+                                                   "stable_points": int(c[k]["stable"].sum()),
+                                                   "bifurcations": c[k]["bifurcations"]}
+                                               for k in ("up", "down") if "kmh" in c[k]}}
+                                   for z, c in zip(zetas, conts)}
+    crow = "\n".join(_continuation_row(z, c) for z, c in zip(zetas, conts))
+    rep.add("Mesh damping (section 3.2, Figs. 10-11)", f"""
+The paper follows the periodic branches with AUTO for four damping coefficients (their values are lost
+in the text: "c= e+003 Ns/m"); it reports that lower damping lengthens the SSI branch, moves its
+stability loss to lower speed and adds a DSI branch. Chosen: damping ratios 0.03, 0.05 (the model's),
+0.07, 0.10. First the brute-force branches of the model as it is (sweeps up and down, stable solutions
+only): it is autonomous (the mesh phase follows the pinion angle, the speed follows the road load).
+
+| damping ratio | coexisting | impacts up | impacts down | max DTE (um) | min DTE (um) |
+|---|---|---|---|---|---|
+{rows}
+
+![damping](hypoid_axle_damping.png)
+
+The same four damping ratios by continuation, in the paper's own reduced form: eq. 23 replaces the
+mesh phase N_p phi_p by w_mesh t (here `phase: {{frequency}}` set from the steady speed at each pinion
+torque), both gears stay free and torque-driven, and `ModelFlow` shoots on the coordinates a periodic
+orbit returns to ({', '.join(conts[0]['state'])}; the angles are cyclic in the integral DTE form). One
+branch followed up from 40 km/h, one down from 140 km/h; stable where every Floquet multiplier is inside
+the unit circle. "Coexisting" is where a stable no-impact orbit (followed up) and a stable impacting
+one (min DTE < b, followed down) exist at the same speed.
+
+| damping ratio | coexisting (continuation) | no-impact branch, followed up, holds to \
+| impacting branch, followed down, stable down to | bifurcations found (km/h) |
+|---|---|---|---|---|
+{crow}
+
+![continuation](hypoid_axle_continuation.png)
+
+The no-impact branch ends where its orbit first grazes the backlash boundary (min DTE = b): the flow is
+not differentiable there (docs of `analysis/floquet.py`), so pseudo-arclength does not turn that corner
+as the paper's AUTO branches do; past it the branch followed up runs on along the impacting orbits. The
+impacting branch, followed down, ends where its stability is lost (the step falls below its minimum).
+The trend is the paper's: the lower the damping, the slower the speed down to which impacting orbits
+stay stable, and the wider the coexisting band. The bands agree with the brute-force sweeps above
+within a sweep step, not with the paper's 59-94 km/h, for the reason the sweep section gives (the
+model's mesh stiffness, hence its natural frequency, does not follow the load).
+""")
+
+    # 5. stiffness phase: the sign of the first stiffness harmonic (Figs. 12-13)
+    flip = (("meshes[0].stiffness.harmonics[0].sin", -float(harm[0]["sin"])),)
+    r, bt = _hypoid_sweep(data, source, speeds, vehicle, client, progress, overrides=flip)
+    flipped = _branch_table(r, bt)
+    _plot_hypoid([base, flipped], ["k_s1 > 0 (nominal: in phase with R, opposite to e)", "k_s1 < 0"],
+                 out / "hypoid_axle_stiffness_phase.png", "hypoid_axle: phase of the stiffness harmonic")
+    rep.figures.append("hypoid_axle_stiffness_phase.png")
+    rep.add("Phase of the stiffness harmonic (Figs. 12-13), contact radii and transmission error (Figs. 14-17)", f"""
+Sign of the first stiffness harmonic flipped (k_s1 = -0.1 instead of +0.1), everything else nominal:
+
+| | coexisting | impacts up | impacts down | max DTE (um) | min DTE (um) |
+|---|---|---|---|---|---|
+{_row("k_s1 = +0.1", base)}
+{_row("k_s1 = -0.1", flipped)}
+
+![phase](hypoid_axle_stiffness_phase.png)
+
+Not reproduced (time): the amplitude families of Figs. 12-17 (several k_s1 values, the contact radii
+amplitude, the in-phase and pi/2 transmission-error amplitudes, e_s2). Each is one more
+`gear-dynamics sweep hypoid_axle --parameter drives[pinion_torque].value --set PATH=VALUE` run with the
+path of that harmonic (e.g. `meshes[0].contact_radius_pinion.harmonics[0].sin`).
+""")
+    return rep
+
