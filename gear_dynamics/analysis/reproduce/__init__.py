@@ -11,8 +11,10 @@ Studies:
 - ``hypoid-axle``: integral against conventional DTE at 62.4 km/h with the energy balance;
   the 40-140 km/h sweeps up and down with the state carried (NI and SSI branches and where
   they coexist); the same with a load-dependent mean mesh stiffness (the effect the model
-  lacks); four mesh damping values, by sweeps and by continuation in the paper's reduced form
-  (eq. 23); the out-of-phase stiffness harmonic (sign of k_s1).
+  lacks), by sweeps and by continuation; four mesh damping values, by sweeps and by continuation in
+  the paper's reduced form (eq. 23); the parametric families of Figs. 12-17 (stiffness harmonic out
+  of and in phase, contact radii, transmission error in phase, in quadrature, second harmonic), each
+  with the paper's claims tested on the numbers.
 - ``ev-two-stage``: the multiple-scales primary resonance (table 4's g_d and g_v trends, the
   delays T/9, the load fluctuation) from ``multiscale``; table 2's intervals of both pairs by
   sweeps, with the rotor speed prescribed and in the paper's K_m(t) form; the damping study.

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,22 @@ HYPOID_PAPER = {
     "mesh_hz": (308, 681),
     "stability_loss_kmh": 57,            # section 3.2: "stability is lost under deceleration at 57kph"
 }
+
+
+HERTZ_ANCHOR_KMH = 118.0     # the load-dependent k0(T) equals the model's k0 here (where w_n meets the mesh)
+
+
+def _load_dependent_stiffness(data, vehicle, torques) -> list:
+    """``linked`` entries for k0(T) = k_ref (T / T_ref)^(1/3) (Hertzian point contact), the stiffness
+    harmonics scaled with it, anchored at HERTZ_ANCHOR_KMH's steady pinion torque."""
+    from gear_dynamics.model.road_load import steady_torque
+    tq = np.asarray(torques, float)
+    factor = (tq / steady_torque(vehicle, HERTZ_ANCHOR_KMH)) ** (1.0 / 3.0)
+    stiffness = data["meshes"][0]["stiffness"]
+    linked = [("meshes[0].stiffness.mean", tuple(tq), tuple(float(stiffness["mean"]) * factor))]
+    for j, h in enumerate(stiffness["harmonics"]):
+        linked.append((f"meshes[0].stiffness.harmonics[{j}].sin", tuple(tq), tuple(float(h["sin"]) * factor)))
+    return linked
 
 
 def _hypoid_vehicle(data):
@@ -103,7 +120,7 @@ def _branch_table(res, by_t):
     return out
 
 
-def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128) -> dict:
+def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128, load_dependent=False) -> dict:
     """The paper's continuation (section 3.2) in its reduced form, eq. 23: the mesh phase N_p phi_p
     replaced by w_mesh t (``phase: {frequency}``, linked to the pinion torque through the steady
     speed), both gears free and torque-driven as before. Two branches: up from 40 km/h and down
@@ -120,7 +137,8 @@ def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128) -
     w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(data["meshes"][0]["teeth_pinion"])
     flow = ModelFlow(reduced, source, "drives[pinion_torque].value", steps_per_period=steps,
                      overrides={"meshes[0].damping.ratio": zeta},
-                     linked=[("meshes[0].phase.frequency", torque, w_mesh)])
+                     linked=[("meshes[0].phase.frequency", torque, w_mesh)]
+                     + (_load_dependent_stiffness(data, vehicle, torque) if load_dependent else []))
     b = float(data["meshes"][0]["backlash_half"])
     out = {"state": list(flow.state_names)}
     for key, a, z in (("up", 40.0, 140.0), ("down", 140.0, 40.0)):
@@ -276,14 +294,11 @@ RK4 step's.
 
     # 3. load-dependent stiffness: k0(T) = k_ref (T / T_ref)^(1/3), anchored at 118 km/h
     from gear_dynamics.model.road_load import steady_torque
-    t_ref = steady_torque(vehicle, 118.0)
+    t_ref = steady_torque(vehicle, HERTZ_ANCHOR_KMH)
     k_ref = float(data["meshes"][0]["stiffness"]["mean"])
-    harm = data["meshes"][0]["stiffness"]["harmonics"]
     tq = np.array([steady_torque(vehicle, v) for v in speeds])
     factor = (tq / t_ref) ** (1.0 / 3.0)
-    linked = [("meshes[0].stiffness.mean", tuple(tq), tuple(k_ref * factor))]
-    for j, h in enumerate(harm):
-        linked.append((f"meshes[0].stiffness.harmonics[{j}].sin", tuple(tq), tuple(float(h["sin"]) * factor)))
+    linked = _load_dependent_stiffness(data, vehicle, tq)
     res_k, by_tk = _hypoid_sweep(data, source, speeds, vehicle, client, progress, linked=linked)
     loaded = _branch_table(res_k, by_tk)
     m = compiled_with(data, source)
@@ -363,6 +378,8 @@ not chaos); the exact edge speeds move by one grid step with the step size of th
                                                for k in ("up", "down") if "kmh" in c[k]}}
                                    for z, c in zip(zetas, conts)}
     crow = "\n".join(_continuation_row(z, c) for z, c in zip(zetas, conts))
+    loaded_cont = _hypoid_continuation(data, source, vehicle, 0.05, load_dependent=True)
+    rep.numbers["continuation_load_dependent"] = {"coexisting_kmh": loaded_cont["coexisting"]}
     rep.add("Mesh damping (section 3.2, Figs. 10-11)", f"""
 The paper follows the periodic branches with AUTO for four damping coefficients (their values are lost
 in the text: "c= e+003 Ns/m"); it reports that lower damping lengthens the SSI branch, moves its
@@ -399,29 +416,274 @@ The trend is the paper's: the lower the damping, the slower the speed down to wh
 stay stable, and the wider the coexisting band. The bands agree with the brute-force sweeps above
 within a sweep step, not with the paper's 59-94 km/h, for the reason the sweep section gives (the
 model's mesh stiffness, hence its natural frequency, does not follow the load).
+
+With the load-dependent stiffness of the sweep section (k0 ~ T^(1/3), linked to the pinion torque along
+the branch as the mesh frequency is), at damping ratio 0.05:
+
+| | coexisting (continuation) | no-impact branch, followed up, holds to | impacting branch, followed down, \
+stable down to | bifurcations found (km/h) |
+|---|---|---|---|---|
+{_continuation_row(0.05, loaded_cont).replace("| 0.05 |", "| 0.05, k0 ~ T^(1/3) |", 1)}
+
+The sweeps of the same model gave {fmt_bands(loaded["coexisting"], "km/h")}: the band moves the same way by
+either method.
 """)
 
-    # 5. stiffness phase: the sign of the first stiffness harmonic (Figs. 12-13)
-    flip = (("meshes[0].stiffness.harmonics[0].sin", -float(harm[0]["sin"])),)
-    r, bt = _hypoid_sweep(data, source, speeds, vehicle, client, progress, overrides=flip)
-    flipped = _branch_table(r, bt)
-    _plot_hypoid([base, flipped], ["k_s1 > 0 (nominal: in phase with R, opposite to e)", "k_s1 < 0"],
-                 out / "hypoid_axle_stiffness_phase.png", "hypoid_axle: phase of the stiffness harmonic")
-    rep.figures.append("hypoid_axle_stiffness_phase.png")
-    rep.add("Phase of the stiffness harmonic (Figs. 12-13), contact radii and transmission error (Figs. 14-17)", f"""
-Sign of the first stiffness harmonic flipped (k_s1 = -0.1 instead of +0.1), everything else nominal:
-
-| | coexisting | impacts up | impacts down | max DTE (um) | min DTE (um) |
-|---|---|---|---|---|---|
-{_row("k_s1 = +0.1", base)}
-{_row("k_s1 = -0.1", flipped)}
-
-![phase](hypoid_axle_stiffness_phase.png)
-
-Not reproduced (time): the amplitude families of Figs. 12-17 (several k_s1 values, the contact radii
-amplitude, the in-phase and pi/2 transmission-error amplitudes, e_s2). Each is one more
-`gear-dynamics sweep hypoid_axle --parameter drives[pinion_torque].value --set PATH=VALUE` run with the
-path of that harmonic (e.g. `meshes[0].contact_radius_pinion.harmonics[0].sin`).
-""")
+    # 5. the parametric studies of section 3.3 (Figs. 12-17), each a family of sweeps up and down
+    _parametric_studies(rep, data, source, speeds, vehicle, out, client, progress)
     return rep
 
+
+
+# -- section 3.3: the parametric studies (Figs. 12-17) -----------------------------------------------------------
+
+_K1, _K2 = "meshes[0].stiffness.harmonics[0].sin", "meshes[0].stiffness.harmonics[1].sin"
+_RP, _RG = "meshes[0].contact_radius_pinion.harmonics[0].sin", "meshes[0].contact_radius_gear.harmonics[0].sin"
+_E1S, _E1C = "meshes[0].transmission_error.harmonics[0].sin", "meshes[0].transmission_error.harmonics[0].cos"
+_E2S = "meshes[0].transmission_error.harmonics[1].sin"
+
+
+@dataclass(frozen=True)
+class ParametricStudy:
+    """One of the paper's families: a base case and one harmonic varied over ``values``.
+
+    ``cases(v)`` gives the model-file overrides for value v (SI numbers, set before each sweep)."""
+    figure: str               # the paper's figure number(s)
+    key: str                  # PNG name part and --json key
+    symbol: str               # the varied quantity, as the paper writes it, with its unit
+    values: tuple
+    cases: object             # value -> ((path, SI value), ...)
+    base: str                 # the base case in words
+    paper: str                # the paper's finding (section 3.3), closely paraphrased
+    claims: tuple = ()        # ((the paper's claim, test(nums, by_key) -> bool), ...) on _family_numbers rows
+
+
+def _col(nums, key):
+    return [n[key] for n in nums]
+
+
+def _narrower_and_later(nums, ref):
+    """Against the reference family at the same |value|: no wider coexisting region, slowest impact no slower."""
+    return all(n["coexisting_width_kmh"] <= r["coexisting_width_kmh"]
+               and (n["impacts_low_kmh"] is None
+                    or (r["impacts_low_kmh"] is not None and n["impacts_low_kmh"] >= r["impacts_low_kmh"]))
+               for n, r in zip(nums, ref))
+
+
+def _parametric_studies_of(data) -> list:
+    mesh = data["meshes"][0]
+    k0 = float(mesh["stiffness"]["mean"])
+    rp0, rg0 = float(mesh["contact_radius_pinion"]["mean"]), float(mesh["contact_radius_gear"]["mean"])
+    e1 = float(mesh["transmission_error"]["harmonics"][0]["sin"])
+    one_k = ((_K2, 0.0),)                               # eq. 24: the stiffness's fundamental harmonic only
+    no_k = ((_K1, 0.0), (_K2, 0.0))
+
+    def radii(r):
+        # "normalised ... equal for both gear wheels": R_s1 / R_0 the same on both, in phase with k_m
+        return ((_RP, r * rp0), (_RG, r * rg0))
+    e_alone = no_k + radii(0.1) + ((_E2S, 0.0),)        # Figs. 15-16: constant k_m, R_s1 = 0.1, e's first harmonic
+    return [
+        ParametricStudy("12", "k_s1_out_of_phase", "k_s1", (0.05, 0.1, 0.2, 0.3, 0.5),
+                        lambda v: one_k + ((_K1, v * k0),),
+                        "k_m = k0 (1 + k_s1 sin(Phi)), the radii and e nominal (e's first harmonic opposite "
+                        "to k_m: out of phase)",
+                        "a larger k_s1 raises the extreme amplitudes and triggers DSI branches (50 % brings DSI)",
+                        (("the maximum rises", lambda n, by: _trend(_col(n, "max_um")) == "rises"),
+                         ("DSI at k_s1 = 0.5", lambda n, by: n[-1]["dsi"]))),
+        ParametricStudy("13", "k_s1_in_phase", "k_s1", (-0.05, -0.1, -0.2, -0.3, -0.5),
+                        lambda v: one_k + ((_K1, v * k0),),
+                        "as Fig. 12 with k_s1 < 0 (k_m in phase with e's first harmonic)",
+                        "against Fig. 12 (out of phase): the coexisting region declines, both bifurcation points "
+                        "move to higher speed, and no DSI appears (the in-phase variation cannot introduce it)",
+                        (("a narrower coexisting region and the slowest impact no slower than Fig. 12's at the "
+                          "same |k_s1|", lambda n, by: _narrower_and_later(n, by["k_s1_out_of_phase"])),
+                         ("no DSI", lambda n, by: not any(_col(n, "dsi"))))),
+        ParametricStudy("14", "contact_radii", "R_s1 / R_0", (0.0, 0.02, 0.05, 0.1, 0.2),
+                        lambda v: one_k + ((_K1, 0.1 * k0),) + radii(v),
+                        "k_s1 = 0.1, radii first harmonics R_p1 / R_p0 = R_g1 / R_g0 = R_s1 (in phase with "
+                        "k_m), e nominal",
+                        "larger radii variation aggravates the response, widens the coexisting region, moves "
+                        "the bifurcation points to lower speed and activates superharmonic resonances",
+                        (("the maximum rises", lambda n, by: _trend(_col(n, "max_um")) == "rises"),
+                         ("the coexisting region widens", lambda n, by: _trend(_col(n, "coexisting_width_kmh"))
+                          == "rises"),
+                         ("the slowest impact moves to lower speed", lambda n, by: _trend(
+                             [x if x is not None else math.inf for x in _col(n, "impacts_low_kmh")]) == "falls"),
+                         ("superharmonic impacts appear", lambda n, by: n[-1]["window_impacts"]
+                          and not n[0]["window_impacts"]))),
+        ParametricStudy("15", "te_in_phase", "e_s1 (um)", (0.0, 2.0, 5.0, 10.0, 20.0),
+                        lambda v: e_alone + ((_E1S, v * 1e-6), (_E1C, 0.0)),
+                        "constant k_m, R_s1 = 0.1, e = e_s1 sin(Phi) alone (in phase with the radii)",
+                        "a larger in-phase e_s1 smooths the response: the maximum falls (by almost 20 % at "
+                        "the extreme value), the bifurcation points approach, the coexisting region shrinks",
+                        (("the maximum falls", lambda n, by: _trend(_col(n, "max_um")) == "falls"),
+                         ("the coexisting region does not grow", lambda n, by: n[-1]["coexisting_width_kmh"]
+                          <= n[0]["coexisting_width_kmh"]))),
+        ParametricStudy("16", "te_quadrature", "e_c1 (um)", (0.0, 2.0, 5.0, 10.0, 20.0),
+                        lambda v: e_alone + ((_E1S, 0.0), (_E1C, v * 1e-6)),
+                        "as Fig. 15 with e = e_c1 cos(Phi) (pi/2 from the radii)",
+                        "the nonlinear character is kept; the change in amplitude is trivial, the SSI region "
+                        "grows slightly",
+                        (("the maximum changes by less than 5 %", lambda n, by: abs(n[-1]["max_um"] / n[0]["max_um"]
+                                                                                     - 1) < 0.05),)),
+        ParametricStudy("17", "te_second_harmonic", "e_s2 (um)", (0.0, 0.5, 1.0, 2.0, 5.0),
+                        lambda v: one_k + ((_K1, 0.1 * k0), (_E1S, e1), (_E2S, -v * 1e-6)),
+                        "k_s1 = 0.1, first harmonics of the radii and e nominal, e_s2 sin(2 Phi) with the "
+                        "nominal's sign",
+                        "e_s2 barely changes the primary resonance; a larger e_s2 brings SSI near the "
+                        "superharmonic 2 w_mesh = w_n",
+                        (("the maximum changes by less than 5 %", lambda n, by: abs(n[-1]["max_um"] / n[0]["max_um"]
+                                                                                     - 1) < 0.05),
+                         ("superharmonic impacts appear", lambda n, by: n[-1]["window_impacts"]
+                          and not n[0]["window_impacts"]))),
+    ]
+
+
+def _trend(xs) -> str:
+    d = np.diff(np.asarray(xs, float))
+    return "rises" if np.all(d > 0) else "falls" if np.all(d < 0) else "not monotonic"
+
+
+def _family_numbers(tab, window_kmh) -> dict:
+    """The figures of merit of one sweep pair: extremes, coexisting speeds, DSI, impacts near a speed window."""
+    both = {k: np.concatenate([tab["up"][k], tab["down"][k]]) for k in ("kmh", "dte_max_um", "dte_min_um")}
+    regimes = tab["up"]["regime"] + tab["down"]["regime"]
+    lo, hi = window_kmh
+    near = (both["kmh"] >= lo) & (both["kmh"] <= hi)
+    step = float(np.diff(tab["up"]["kmh"]).min())
+    down_impacts = tab["ssi_down"]
+    return {"max_um": float(both["dte_max_um"].max()), "min_um": float(both["dte_min_um"].min()),
+            "max_kmh": float(both["kmh"][int(np.argmax(both["dte_max_um"]))]),
+            "coexisting_kmh": tab["coexisting"],
+            "coexisting_width_kmh": sum(b - a + step for a, b in tab["coexisting"]),
+            "dsi": any(r == "DSI" for r in regimes),
+            "impacts_low_kmh": float(down_impacts[0][0]) if down_impacts else None,
+            "window_max_um": float(both["dte_max_um"][near].max()),
+            "window_impacts": any(r != "NI" for r, n in zip(regimes, near) if n)}
+
+
+def _plot_family(study, tabs, path, backlash_um=75.0):
+    plt, path = figure(path)
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4), dpi=100, squeeze=False, sharex=True)
+    colors = plt.cm.viridis(np.linspace(0.0, 0.9, len(tabs)))
+    for v, tab, c in zip(study.values, tabs, colors):
+        for key, ls in (("up", "-"), ("down", "--")):
+            axes[0][0].plot(tab[key]["kmh"], tab[key]["dte_max_um"], ls, color=c, lw=1.0,
+                            label=f"{v:g}" if key == "up" else None)
+            axes[0][1].plot(tab[key]["kmh"], tab[key]["dte_min_um"], ls, color=c, lw=1.0)
+    for ax, what in zip(axes[0], ("(a) maximum", "(b) minimum")):
+        _speed_panel(ax, f"{what} DTE", backlash_um)
+    axes[0][0].set_ylabel("DTE (um); line: half backlash")
+    axes[0][0].legend(fontsize=6, title=study.symbol, title_fontsize=6)
+    fig.suptitle(f"hypoid_axle, Fig. {study.figure}: {study.symbol}; up solid, down dashed", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _parametric_studies(rep, data, source, speeds, vehicle, out, client, progress):
+    """Figs. 12-17 as families of brute-force sweeps up and down (stable responses only: a sweep finds
+    what attracts, where the paper's AUTO branches also show the unstable ones)."""
+    mesh = data["meshes"][0]
+    m = compiled_with(data, source)
+    ip, ig = 1.0 / m.arrays.minv[0], 1.0 / m.arrays.minv[1]
+    rp0, rg0 = float(mesh["contact_radius_pinion"]["mean"]), float(mesh["contact_radius_gear"]["mean"])
+    wn = math.sqrt(float(mesh["stiffness"]["mean"]) * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig))
+    # the speed where the mesh frequency is w_n / 2 (the superharmonic 2 w_mesh = w_n)
+    kmh = np.linspace(speeds[0], speeds[-1], 2001)
+    w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(mesh["teeth_pinion"])
+    v_super = float(np.interp(wn / 2, w_mesh, kmh))
+    window = (v_super - 10.0, v_super + 10.0)
+    summary, sections, numbers, by_key = [], [], {}, {}
+    for study in _parametric_studies_of(data):
+        tabs = []
+        for v in study.values:
+            r, bt = _hypoid_sweep(data, source, speeds, vehicle, client, progress, overrides=study.cases(v))
+            tabs.append(_branch_table(r, bt))
+        name = f"hypoid_axle_fig{study.figure}_{study.key}.png"
+        _plot_family(study, tabs, out / name)
+        rep.figures.append(name)
+        nums = [_family_numbers(t, window) for t in tabs]
+        numbers[study.key] = {f"{v:g}": n for v, n in zip(study.values, nums)}
+        rows = "\n".join(
+            f"| {v:g} | {fmt_bands(t['coexisting'], 'km/h')} | {fmt_bands(t['ssi_up'], 'km/h')} | "
+            f"{fmt_bands(t['ssi_down'], 'km/h')} | {'yes' if n['dsi'] else 'no'} | {n['max_um']:.1f} | "
+            f"{n['min_um']:.1f} | {n['window_max_um']:.1f}{' (impacts)' if n['window_impacts'] else ''} |"
+            for v, t, n in zip(study.values, tabs, nums))
+        sections.append(f"""### Fig. {study.figure}: {study.symbol}
+
+Base: {study.base}.
+
+| {study.symbol} | coexisting | impacts up | impacts down | DSI | max DTE (um) | min DTE (um) | \
+max DTE at {window[0]:.0f}-{window[1]:.0f} km/h (um) |
+|---|---|---|---|---|---|---|---|
+{rows}
+
+![Fig. {study.figure}]({name})
+""")
+        mx, mn = [n["max_um"] for n in nums], [n["min_um"] for n in nums]
+        width = [n["coexisting_width_kmh"] for n in nums]
+        low = [n["impacts_low_kmh"] for n in nums]
+        dsi_from = next((v for v, n in zip(study.values, nums) if n["dsi"]), None)
+        sup_from = next((v for v, n in zip(study.values, nums) if n["window_impacts"]), None)
+        lowest = "" if _trend(mx) != "not monotonic" else \
+            f", lowest {min(mx):.0f} um at {study.values[int(np.argmin(mx))]:g} ({100 * (min(mx) / mx[0] - 1):+.0f} %)"
+        ours = (f"max {_trend(mx)} ({mx[0]:.0f} -> {mx[-1]:.0f} um, {100 * (mx[-1] / mx[0] - 1):+.0f} %{lowest}); "
+                f"min {_trend(mn)} ({mn[0]:.0f} -> {mn[-1]:.0f} um); coexisting over "
+                f"{', '.join(f'{w:g}' for w in width)} km/h; slowest impact on the way down "
+                f"{', '.join('-' if x is None else f'{x:g}' for x in low)} km/h; "
+                f"DSI {'from ' + format(dsi_from, 'g') if dsi_from is not None else 'nowhere'}; impacts near "
+                f"{v_super:.0f} km/h {'from ' + format(sup_from, 'g') if sup_from is not None else 'nowhere'}")
+        by_key[study.key] = nums
+        held = [(text, bool(test(nums, by_key))) for text, test in study.claims]
+        numbers[study.key]["claims"] = dict(held)
+        agreement = "; ".join(f"{'holds' if ok else 'does not hold'}: {text}" for text, ok in held)
+        summary.append(f"| {study.figure} | {study.symbol} {', '.join(f'{v:g}' for v in study.values)} | "
+                       f"{study.paper} | {ours} | {agreement} |")
+    rep.numbers["parametric"] = numbers
+    reading = _te_reading(data, vehicle, _parametric_studies_of(data), by_key)
+    rep.add("Parametric studies: stiffness phase, contact radii, transmission error (section 3.3, Figs. 12-17)",
+            f"""
+Each of the paper's families as brute-force sweeps, 40-140 km/h up and down with the state carried (as
+in the sweep section; constant k0, the model as it is otherwise), one sweep pair per value. A sweep
+finds the stable responses only; the paper's AUTO branches also show the unstable ones. "Impacts near
+{v_super:.0f} km/h": the window {window[0]:.0f}-{window[1]:.0f} km/h around the speed where 2 w_mesh = w_n
+({wn / (2 * math.pi):.0f} Hz), the superharmonic resonance. Where the paper gives no values (the
+amplitudes of its families are not in the text), the values are chosen; e is in um along the line of
+action.
+
+| Fig. | varied | paper | ours (computed from the tables below) | the paper's claims, tested on ours |
+|---|---|---|---|---|
+{chr(10).join(summary)}
+
+{reading}
+
+{chr(10).join(sections)}
+These are periodic (NI, SSI) or impacting responses found by sweeps, robust to the machine in their
+regimes and bands; the edges move by a grid step with the sweep's step and start.
+""")
+
+
+def _te_reading(data, vehicle, studies, by_key) -> str:
+    """Why Figs. 15-16 go as they do here: with constant k_m and conjugate radii the radii act through the
+    moment arms, a torque ripple R_s1 R_p0 F sin(Phi), i.e. a transmission error R_s1 F / k0 in phase with
+    R; an in-phase e_s1 of that size offsets it, a quadrature e_c1 cannot."""
+    from gear_dynamics.model.road_load import steady_torque
+    mesh = data["meshes"][0]
+    st = {x.key: x for x in studies}
+    inph, quad = by_key["te_in_phase"], by_key["te_quadrature"]
+    v_peak = inph[0]["max_kmh"]
+    force = steady_torque(vehicle, v_peak) / float(mesh["contact_radius_pinion"]["mean"])
+    equivalent_um = 1e6 * 0.1 * force / float(mesh["stiffness"]["mean"])
+    mx = [n["max_um"] for n in inph]
+    best = int(np.argmin(mx))
+    small = [v for v, n in zip(st["te_quadrature"].values, quad) if abs(n["max_um"] / quad[0]["max_um"] - 1) < 0.05]
+    return (f"Reading Figs. 15-16: with constant k_m and conjugate radii (R_s1 = 0.1 on both), the radii excite "
+            f"the pair through the moment arms, a torque ripple R_s1 R_p0 F sin(Phi), i.e. a transmission error "
+            f"R_s1 F / k0 = {equivalent_um:.1f} um at {v_peak:g} km/h (where the response peaks; F = T_p / R_p0). An "
+            f"in-phase e_s1 of about that size offsets it: the maximum is lowest at e_s1 = "
+            f"{st['te_in_phase'].values[best]:g} um ({100 * (mx[best] / mx[0] - 1):+.0f} %, the paper: almost "
+            f"-20 % at its extreme value, which the text does not give), and past it e_s1 itself drives the pair "
+            f"({st['te_in_phase'].values[-1]:g} um: {100 * (mx[-1] / mx[0] - 1):+.0f} %). A quadrature e_c1 "
+            f"cannot offset it: the maximum changes by less than 5 % up to e_c1 = {max(small):g} um and grows "
+            f"beyond, so the paper's \"trivial\" difference holds for amplitudes of that size.")
