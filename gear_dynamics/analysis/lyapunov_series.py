@@ -9,7 +9,10 @@
    the same trajectory.
 3. d_i(k) = |Y_{i+k} - Y_{j+k}|; the divergence curve y(k) = <ln d_i(k)> grows as lambda k dt
    until the attractor's size saturates it; lambda is the least-squares slope over the fit range
-   (:data:`FIT_LOW` .. :data:`FIT_HIGH` of the rise from y(0) to the curve's maximum).
+   (:data:`FIT_LOW` .. :data:`FIT_HIGH` of the rise from y(0) to the curve's maximum). The curve's
+   first part is steeper than lambda (the neighbour's separation turning onto the unstable
+   direction), so the fit starts at 20 % of the rise: from 10 %, Lorenz x series of 100 time units
+   came out near 0.95 on average against 0.906 (test_analysis_chaos.py averages 8 trajectories).
 
 Kept fast for a live analyzer: scipy.spatial.cKDTree for the neighbour search, at most
 :data:`MAX_POINTS` embedded points and :data:`MAX_REFERENCES` reference points.
@@ -27,7 +30,7 @@ FNN_FRACTION_MAX = 0.05
 MAX_DIMENSION = 8
 MAX_POINTS = 20000
 MAX_REFERENCES = 400
-FIT_LOW, FIT_HIGH = 0.1, 0.6       # fit range: from 10 % to 60 % of the divergence curve's rise
+FIT_LOW, FIT_HIGH = 0.2, 0.6       # fit range: from 20 % to 60 % of the divergence curve's rise
 MIN_SAMPLES = 100
 
 
