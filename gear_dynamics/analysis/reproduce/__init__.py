@@ -17,7 +17,8 @@ Studies:
   with the paper's claims tested on the numbers.
 - ``ev-two-stage``: the multiple-scales primary resonance (table 4's g_d and g_v trends, the
   delays T/9, the load fluctuation) from ``multiscale``; table 2's intervals of both pairs by
-  sweeps, with the rotor speed prescribed and in the paper's K_m(t) form; the damping study.
+  sweeps, with the rotor speed prescribed and in the paper's K_m(t) form; the damping study by sweeps
+  over zeta_1 and zeta_2.
 - ``amt-two-speed``: the prescribed-speed sweep of the loaded pair with the unloaded pair's
   response, and what of the paper's figures is not reproduced.
 """
