@@ -234,6 +234,29 @@ def test_rig_simulator_publishes_the_measured_dte_of_a_perturbed_model(tmp_path,
 
 
 @pytest.mark.slow
+def test_measured_stream_loses_no_block_while_its_kernels_compile(tmp_path, ros_node, ros_executor):
+    """On a fresh machine the measured model's kernels compile first (~15 s). The rig simulator waits for
+    its worker before the profile's clock starts, so the stream starts at block 0 and nothing is skipped
+    with the default 1 s lag allowance (before, a 20 s main-job run on a fresh machine published no
+    measured block at all). An empty kernel cache stands in for the fresh machine."""
+    params = sim_params(tmp_path / "c.pty", profile="constant", speed_rpm=3000.0, publish_measured=True)
+    lst = Listener(ros_node, raw=False)
+    with NodeProcess("rig_simulator", params=params,
+                     env={"GEAR_DYNAMICS_KERNEL_CACHE": str(tmp_path / "kernels")}) as sim:
+        profile_start(sim, timeout=240.0)
+        assert "measured DTE worker ready after" in sim.log()
+
+        def measured(n):
+            d = lst.last_diag("rig_simulator")
+            return d is not None and int(d[2].get("measured_blocks", "0")) >= n
+        assert spin_until(ros_executor, lambda: measured(50), 30.0), sim.log()
+        assert sim.alive()
+    level, message, values = lst.last_diag("rig_simulator")
+    assert int(values["measured_skipped"]) == 0, (message, values)
+    assert list((tmp_path / "kernels").glob("gd_kernel_*.py"))          # the cache really was empty and filled
+
+
+@pytest.mark.slow
 def test_silent_drive_over_can_ramps_the_live_model_down(tmp_path, ros_node, ros_executor):
     """rig_simulator -> can_bridge -> gear_model: the model runs on the CAN speed; when the drive's
     heartbeat stops, /rig/drive stops and gear_model's input timeout ramps it to standstill."""

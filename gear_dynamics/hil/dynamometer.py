@@ -182,6 +182,13 @@ class MeasuredStream:
         self.rng = np.random.default_rng(seed)
         self.k = 0
 
+    def warmup(self) -> None:
+        """Load (or compile) the kernels: one sample integrated on a copy of the state, with the
+        drive ramp and actuation of a real block, so the first block does not pay for the compile."""
+        w = self.motor.speed(0.0)
+        actuation = {"brake": np.zeros(1)} if self.brake_c is not None else {}
+        self.sim.advance(self.state.copy(), self.sample_period, drive={self.drive: (w, w)}, actuation=actuation)
+
     def skip_to(self, k: int) -> None:
         """Jump to block k (catching up after falling behind the wall clock); the speed jumps too."""
         self.k = max(self.k, k)
@@ -210,14 +217,17 @@ class MeasuredStream:
 
 
 def measured_worker(conn, stream_args) -> None:
-    """Worker process of the measured stream: receives a block index, returns that block."""
+    """Worker process of the measured stream: builds the stream and loads (or compiles) its kernels,
+    says ("ready", None), then receives a block index and returns that block."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the node stops it (its pipe closes, or None)
     try:
         stream = MeasuredStream(*stream_args[0], **stream_args[1])
+        stream.warmup()
     except Exception as err:
         conn.send(("error", f"{type(err).__name__}: {err}"))
         return
+    conn.send(("ready", None))
     while True:
         try:
             k = conn.recv()

@@ -132,6 +132,10 @@ class RigSimulator(Node):
         self._running = True
         # built before the pty exists: a bad model stops the node without leaving a link behind
         self.stream = self._measured_stream() if p["publish_measured"] else None
+        if self.stream is not None:
+            # and its worker's kernels loaded (on a fresh machine: compiled, ~15 s) before the profile's
+            # clock starts, or the first blocks of a short run would be skipped as late
+            self._start_measured_worker()
 
         self.diag = Diagnostics(self, "rig simulator")
         self._open_bus()
@@ -273,6 +277,29 @@ class RigSimulator(Node):
             raise ConfigError(f"node {NODE_NAME}", "parameter measured_model", p["measured_model"],
                               f"a model the perturbed kinematic run accepts ({err})") from None
 
+    def _start_measured_worker(self) -> None:
+        """Start the worker process and wait until it says its kernels are loaded."""
+        import multiprocessing as mp
+        t = time.monotonic()
+        ctx = mp.get_context("spawn")
+        conn, child = ctx.Pipe()
+        self._worker = ctx.Process(target=measured_worker, args=(child, self._stream_args), daemon=True,
+                                   name="rig-measured")
+        self._worker.start()
+        self._worker_conn = conn
+        while not conn.poll(1.0):
+            if not self._worker.is_alive():
+                break
+        try:
+            kind, payload = conn.recv() if conn.poll(0) else ("error", "the worker process ended")
+        except (EOFError, OSError):
+            kind, payload = "error", "the worker process ended"
+        if kind != "ready":
+            self._worker.kill()
+            raise ConfigError(f"node {NODE_NAME}", "parameter measured_model", self.p["measured_model"],
+                              f"a model whose measured stream starts ({payload})")
+        self.get_logger().info(f"measured DTE worker ready after {time.monotonic() - t:.1f} s (kernels loaded)")
+
     def _measured_loop(self) -> None:
         """Paces the measured stream on the profile's clock; the engine runs in a worker process.
 
@@ -281,17 +308,11 @@ class RigSimulator(Node):
         cannot. This thread asks the worker for block k once its end has passed on the wall clock
         and publishes what comes back.
         """
-        import multiprocessing as mp
         p = self.p
         stream = self.stream
+        conn = self._worker_conn
         self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
                                f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block (worker process)")
-        ctx = mp.get_context("spawn")
-        conn, child = ctx.Pipe()
-        self._worker = ctx.Process(target=measured_worker, args=(child, self._stream_args), daemon=True,
-                                   name="rig-measured")
-        self._worker.start()
-        self._worker_conn = conn
         k_next = 0
         while self._running:
             k_wall = int((time.monotonic() - self.m0) / stream.block_s)   # blocks whose end has passed
