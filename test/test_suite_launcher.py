@@ -158,3 +158,17 @@ def test_ctrl_c_stops_every_node_cleanly(tmp_path):
     out = "".join(lines) + out
     assert proc.returncode == 0, out
     assert "interrupted: stopping" in out and "all nodes stopped cleanly" in out
+
+
+@pytest.mark.slow
+def test_the_main_job_records_the_rig_and_its_model_versus_rig_check_passes(tmp_path):
+    """The README's main job (`gear-dynamics up --profile demo --report`): the rig simulator drives the
+    suite over CAN, everything is recorded, the run report and the model-versus-rig validation of the bag
+    are written, and the validation passes: the recorded /rig/measured is there to compare with."""
+    run = tmp_path / "demo"
+    proc = _up("demo", run, "--report")
+    out, _ = proc.communicate(timeout=600)
+    assert proc.returncode == 0, out
+    assert "all nodes stopped cleanly" in out and "verdict: PASS" in out, out
+    assert (run / "report" / "summary.json").exists() and (run / "validation" / "report.md").exists()
+    assert "PASS" in (run / "validation" / "report.md").read_text()
