@@ -94,6 +94,21 @@ def test_inputs_are_chosen_by_stamp_and_late_ones_counted():
     assert di2.late == 1
 
 
+def test_a_clock_restart_keeps_the_samples_taken_before_it_in_their_place():
+    """gear_model restarts its stream clock at the first tick: a sample stamped 0.1 s after the old
+    origin is 0.05 s before the new one, 0.15 s later; queries and the late count follow."""
+    di = DriveInput(max_speed=100.0, max_torque=50.0, input_delay=0.0)
+    di.offer(DriveSample(0.1, 1.0, 0.0, 0.0))
+    di.offer(DriveSample(0.2, 2.0, 0.0, 0.0))
+    di.target(0.2)
+    di.rebase(0.15)
+    assert di.latest(-0.06) is None and di.latest(-0.04).motor_speed == 1.0
+    assert di.target(0.06).motor_speed == 2.0 and di.latest(0.06).stamp == pytest.approx(0.05)
+    di.target(0.1)
+    di.offer(DriveSample(0.08, 3.0, 0.0, 0.0))                    # newer than the stored ones, but a block
+    assert di.late == 1 and di.accepted == 3                      # already asked for 0.1: late
+
+
 def test_command_schedule_applies_after_the_delay_holds_one_block_then_zero():
     cs = CommandSchedule(delay_samples=3, hold_samples=2)
     cs.add(10, [1.0, 2.0, 3.0])

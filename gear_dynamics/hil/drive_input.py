@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 # rejection causes, as counted in diagnostics
 REJECT_NONFINITE = "non_finite"
@@ -84,6 +84,13 @@ class DriveInput:
             del self._stamps[:2048]
             del self._samples[:2048]
         return None
+
+    def rebase(self, shift: float) -> None:
+        """Move the time origin ``shift`` s later: every stored stamp (and the last query) becomes
+        stamp - shift, so samples taken before a clock restart keep their place in time."""
+        self._stamps = [t - shift for t in self._stamps]
+        self._samples = [replace(s, stamp=s.stamp - shift) for s in self._samples]
+        self.last_query -= shift
 
     def latest(self, t: float) -> DriveSample | None:
         """Newest accepted sample stamped at or before ``t``."""

@@ -12,6 +12,7 @@ and is computed when the wall clock reaches its start, so it must be done by its
 """
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -122,15 +123,39 @@ class GearModel(Node):
         self.last_fault = ""
         self.fault_until = -math.inf
         self.blocks = 0
+        self.publish = deque(maxlen=50)        # s per block to build and publish its messages, recent
+        self.last_tick = None                  # wall time of the previous timer callback
+        self.tick_gaps = deque(maxlen=200)     # s between timer callbacks, the last ~1 s of them
+        self.gc_pauses = deque(maxlen=20)      # s of the last 20 garbage collections over 1 ms, once running
+        self._gc_start = 0.0
+        gc.callbacks.append(self._on_gc)
         self.wall0 = time.monotonic()
         self.warmup()
         self.timer = self.create_timer(min(0.005, p["block_duration"] / 4), self.on_tick)
 
     def warmup(self):
-        """Load the compiled kernels, then start the clock."""
+        """Load the compiled kernels, then start the clock (restarted at the first tick)."""
         self.live.warmup()
         self.wall0 = time.monotonic()
         self.t0_ns = self.get_clock().now().nanoseconds
+        self.clock_started = False
+
+    def start_clock(self):
+        """Stream time 0 is the first tick: between the set-up and the executor's first callback
+        (the heap frozen, the spin started) ~0.1 s pass, which block 0 would start behind. Drive
+        samples taken meanwhile keep their place in time."""
+        now_ns = self.get_clock().now().nanoseconds
+        self.drive_input.rebase((now_ns - self.t0_ns) * 1e-9)
+        self.t0_ns = now_ns
+        self.wall0 = time.monotonic()
+        self.clock_started = True
+
+    def _on_gc(self, phase, info):
+        # a collection is time the clock's callback does not get: kept, so a miss can be told from it
+        if phase == "start":
+            self._gc_start = time.perf_counter()
+        elif self.last_tick is not None and time.perf_counter() - self._gc_start > 1e-3:   # once running
+            self.gc_pauses.append(time.perf_counter() - self._gc_start)
 
     # -- inputs -----------------------------------------------------------------------------------
     def on_drive(self, msg):
@@ -157,20 +182,36 @@ class GearModel(Node):
     def on_tick(self):
         # one block per tick: between ticks the executor takes the drive samples and commands
         # that arrived meanwhile (several blocks in one callback would starve them when catching up)
+        if not self.clock_started:
+            self.start_clock()
         T = self.p["block_duration"]
         elapsed = time.monotonic() - self.wall0
+        # a long gap between callbacks is time this process did not get (the CPU, or the executor
+        # busy elsewhere): it tells a miss from a slow block
+        if self.last_tick is not None:
+            self.tick_gaps.append(elapsed - self.last_tick)
+        self.last_tick = elapsed
         if self.live.next_index * self.p["sample_period"] <= elapsed:
             block_start = self.live.next_index * self.p["sample_period"]
             res = self.live.step()
             self.compute.append(res.compute_s)
             self.blocks += 1
+            t_pub = time.monotonic()
             for m in self.meshes:
                 self.state_pub.publish(mesh_state_message(res, m, self.model_name, self.t0_ns,
                                                           self.p["sample_period"]))
             done = time.monotonic() - self.wall0
+            self.publish.append(done + self.wall0 - t_pub)
             if done > block_start + T:
                 self.deadline_misses += 1
                 self.last_miss = done
+                self.get_logger().warn(
+                    f"deadline missed: block at {block_start:.2f} s done {1e3 * (done - block_start - T):.1f} ms "
+                    f"late (started {1e3 * (elapsed - block_start):.1f} ms after its start, compute "
+                    f"{1e3 * res.compute_s:.1f} ms, publish {1e3 * self.publish[-1]:.1f} ms, longest gap "
+                    f"between ticks in the last second {1e3 * max(self.tick_gaps, default=0.0):.0f} ms, "
+                    f"longest recent garbage collection {1e3 * max(self.gc_pauses, default=0.0):.0f} ms)",
+                    throttle_duration_sec=1.0)
             if res.diverged:
                 self.last_fault = res.diverged
                 self.fault_until = done + self.p["fault_hold"]
@@ -184,6 +225,9 @@ class GearModel(Node):
         # stream time over the median compute time of the last 50 blocks: the headroom
         values = dict(realtime_factor=self.p["block_duration"] / max(median_compute, 1e-9),
                       compute_ms_per_block=1e3 * res.compute_s,
+                      publish_ms_per_block=1e3 * sorted(self.publish)[len(self.publish) // 2],
+                      tick_gap_max_ms=1e3 * max(self.tick_gaps, default=0.0),
+                      gc_pause_max_ms=1e3 * max(self.gc_pauses, default=0.0),
                       deadline_misses=self.deadline_misses, blocks=self.blocks,
                       model_time_s=self.live.next_index * self.p["sample_period"],
                       lag_s=now - self.live.next_index * self.p["sample_period"],

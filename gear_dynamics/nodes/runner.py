@@ -4,7 +4,8 @@ SIGINT and SIGTERM (rclpy's default signal handlers) end the spin; the node's
 ``close()`` (if any) then runs, so files are closed and buses released. A bad
 parameter (ConfigError) prints one line and exits 2, as the CLI does. ``--help`` (before
 any ``--ros-args``) prints the node's usage, its description and every parameter with its
-default, unit and range, and exits 0 without starting ROS.
+default, unit and range, and exits 0 without starting ROS. Once the node is built, the heap
+is frozen (:func:`freeze_heap`) so the garbage collector does not stall real-time callbacks.
 """
 from __future__ import annotations
 
@@ -25,6 +26,17 @@ def node_help(factory) -> str:
         bounds = f"; {p.expectation()}" if (p.low is not None or p.high is not None or p.choices) else ""
         lines.append(f"  {p.name} (default {p.default!r}{unit}{bounds}): {p.description}")
     return "\n".join(lines)
+
+
+def freeze_heap() -> None:
+    """Collect once, then move every object alive now (imports, kernels, the node) out of the garbage
+    collector's reach: with numba, scipy and rclpy loaded a full collection over them takes tens of
+    milliseconds, more on a loaded machine (gear_model reports its longest pause in /diagnostics,
+    gc_pause_max_ms), a stall in whatever callback triggers it. Objects made later are still
+    collected."""
+    import gc
+    gc.collect()
+    gc.freeze()
 
 
 def run_node(factory, args=None, executor_threads: int = 1) -> int:
@@ -48,6 +60,7 @@ def run_node(factory, args=None, executor_threads: int = 1) -> int:
             return EXIT_CONFIG
         executor = SingleThreadedExecutor() if executor_threads == 1 else MultiThreadedExecutor(executor_threads)
         executor.add_node(node)
+        freeze_heap()
         node.get_logger().info("ready")
         try:
             executor.spin()
