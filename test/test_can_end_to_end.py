@@ -213,7 +213,7 @@ def test_rig_simulator_publishes_the_measured_dte_of_a_perturbed_model(tmp_path,
     params = sim_params(tmp_path / "m.pty", profile="constant", speed_rpm=3000.0, publish_measured=True,
                         measured_max_lag_s=60.0, noise_dte=1e-7)
     with NodeProcess("rig_simulator", params=params) as sim:
-        t0 = profile_start(sim)
+        t0 = profile_start(sim, timeout=240.0)        # the measured model's kernels load (or compile) first
         assert spin_until(ros_executor, lambda: len([b for b in blocks if b.mesh_name == "first"]) >= 10, 60), \
             sim.log()
         assert sim.alive()
