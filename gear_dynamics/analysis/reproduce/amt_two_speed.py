@@ -18,6 +18,20 @@ AMT_PAPER_PEAKS = {   # the paper's table: (xi, k01) -> [(omega, max U_y1)]
 AMT_PAPER_UY2 = {0.04: 0.5182, 0.08: 0.6458, 0.158: 0.7931}
 
 
+SHAFT_FACTORS = (0.5, 1.0, 2.0)
+
+
+def _shafts_scaled(data, factor) -> tuple:
+    """Overrides scaling every element of every coupling's stiffness and damping matrix by ``factor``."""
+    out = []
+    for c in data["couplings"]:
+        for key in ("stiffness_matrix", "damping_matrix"):
+            for i, row in enumerate(c.get(key) or ()):
+                for j, v in enumerate(row):
+                    out.append((f"couplings[{c['name']}].{key}[{i}][{j}]", float(v) * factor))
+    return tuple(out)
+
+
 def _peaks(x, y, n=3):
     """The n largest local maxima of y(x) (ends excluded), in x order."""
     idx = [i for i in range(1, len(y) - 1) if y[i] >= y[i - 1] and y[i] >= y[i + 1]]
@@ -49,10 +63,11 @@ def run(out: Path, client, progress, quick) -> Report:
     step = 0.05 if quick else 0.02
     omegas = np.round(np.arange(0.10, 1.0 + 1e-9, step), 4)
 
-    def sweep(k, xi, direction="forward", mesh=None, values=None, carry=True):
+    def sweep(k, xi, direction="forward", mesh=None, values=None, carry=True, shafts=1.0):
         vals = motor(omegas if values is None else values, k)
         ov = speed + (("meshes[first].stiffness.mean", k), ("meshes[first].damping.coefficient",
                                                              c01 * xi / xi0 * math.sqrt(k / k01)))
+        ov += _shafts_scaled(data, shafts) if shafts != 1.0 else ()
         st = SweepSettings("drives[motor].value", vals, direction, carry, 300, 100, 64, mesh=mesh, overrides=ov,
                            max_dt=max_dt)
         return run_sweep(data, source, st, client=client, progress=progress)
@@ -92,6 +107,18 @@ def run(out: Path, client, progress, quick) -> Report:
     uy2 = sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False)
     o2, m2, _, _ = u_y(uy2, 1, k01)
 
+    # the chosen shafts: every shaft's stiffness and damping matrix scaled (the paper gives no shaft data)
+    shaft_rows = []
+    for f in SHAFT_FACTORS:
+        res = base if f == 1.0 else sweep(k01, 0.08, shafts=f)
+        o, mx, _, pf = u_y(res, 1, k01)
+        lost_f = bands(o, [p.contact_fraction[1] + p.contact_fraction[2] > 0 for p in pf])
+        u2 = m2 if f == 1.0 else u_y(sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False,
+                                           shafts=f), 1, k01)[1]
+        shaft_rows.append((f, _peaks(o, mx), lost_f, u2))
+    rep.numbers["shafts"] = [{"factor": f, "peaks": pk, "contact_loss": lo, "u_y2": list(u2)}
+                             for f, pk, lo, u2 in shaft_rows]
+
     rep.numbers.update({"w0_rad_s": w0(k01), "peaks": [(r[0], r[1], r[3]) for r in rows],
                         "grazing": graze_at, "u_y2": list(zip(o2.tolist(), m2.tolist()))})
     big = [max((u for _, u in ours), default=math.nan) for _, _, _, ours in rows]
@@ -130,6 +157,26 @@ compared: in the paper xi 0.08 -> 0.12 lowers the largest peak from 4.41 to 2.35
 lowers it to 3.34; ours: {big[0]:.2f} -> {big[1]:.2f} and {big[0]:.2f} -> {big[2]:.2f}. The model shows no
 grazing near 0.165: its pair stays on the drive flank there. Band edges of chaotic regions are machine
 dependent; periodic bands and contact regimes are not.
+""")
+    uy2_omegas = ", ".join(f"{o:g}" for o in AMT_PAPER_UY2)
+    shaft_table = "\n".join(
+        f"| {f:g} | " + (", ".join(f"{o:.3f}: {u:.2f}" for o, u in pk) or "no interior maximum") + " | "
+        + fmt_bands(lo, "", 3) + " | " + ", ".join(f"{u:.3f}" for u in u2) + " |" for f, pk, lo, u2 in shaft_rows)
+    rep.add("How the chosen shafts move the result", f"""
+The paper gives no shaft dimensions (docs/models/amt_two_speed.md says what is chosen), so every shaft's
+stiffness and damping matrix (bending and bearings together) is scaled by a factor; for the bending part
+alone x2 is a diameter 1.19 times the chosen one, x0.5 0.84 times. xi = 0.08, k01 = {k01:.4g} N/m, the
+forward sweep as above:
+
+| shafts x | max U_y1 at the peaks (omega: U_y1) | contact loss, increasing omega | max U_y2 at omega {uy2_omegas} |
+|---|---|---|---|
+{shaft_table}
+
+The largest U_y1 peak sits at omega {" / ".join(f"{max(pk, key=lambda q: q[1])[0]:.3f}" if pk else "-"
+                                               for _, pk, _, _ in shaft_rows)} with the shafts x {
+" / ".join(f"{f:g}" for f in SHAFT_FACTORS)} (the paper: 0.2528):
+the shafts place the peaks, which is why the peak table above cannot be matched without the paper's
+shaft data. The unloaded pair's U_y2 maxima move with them too.
 """)
     rep.add("The unloaded pair's U_y2 (pair 2-3)", f"""
 Independent points (rigid rolling at each speed), same settings, mesh `second`:

@@ -32,12 +32,12 @@ HYPOID_PAPER = {
 HERTZ_ANCHOR_KMH = 118.0     # the load-dependent k0(T) equals the model's k0 here (where w_n meets the mesh)
 
 
-def _load_dependent_stiffness(data, vehicle, torques) -> list:
-    """``linked`` entries for k0(T) = k_ref (T / T_ref)^(1/3) (Hertzian point contact), the stiffness
-    harmonics scaled with it, anchored at HERTZ_ANCHOR_KMH's steady pinion torque."""
+def _load_dependent_stiffness(data, vehicle, torques, exponent: float = 1.0 / 3.0) -> list:
+    """``linked`` entries for k0(T) = k_ref (T / T_ref)^exponent (1/3: Hertzian point contact), the
+    stiffness harmonics scaled with it, anchored at HERTZ_ANCHOR_KMH's steady pinion torque."""
     from gear_dynamics.model.road_load import steady_torque
     tq = np.asarray(torques, float)
-    factor = (tq / steady_torque(vehicle, HERTZ_ANCHOR_KMH)) ** (1.0 / 3.0)
+    factor = (tq / steady_torque(vehicle, HERTZ_ANCHOR_KMH)) ** exponent
     stiffness = data["meshes"][0]["stiffness"]
     linked = [("meshes[0].stiffness.mean", tuple(tq), tuple(float(stiffness["mean"]) * factor))]
     for j, h in enumerate(stiffness["harmonics"]):
@@ -301,17 +301,22 @@ RK4 step's.
     linked = _load_dependent_stiffness(data, vehicle, tq)
     res_k, by_tk = _hypoid_sweep(data, source, speeds, vehicle, client, progress, linked=linked)
     loaded = _branch_table(res_k, by_tk)
+    # the exponent is a choice: a stiffer law (more tooth pairs sharing the load as it grows) for comparison
+    res_h, by_th = _hypoid_sweep(data, source, speeds, vehicle, client, progress,
+                                 linked=_load_dependent_stiffness(data, vehicle, tq, exponent=0.5))
+    loaded_half = _branch_table(res_h, by_th)
     m = compiled_with(data, source)
     ip, ig = (1.0 / m.arrays.minv[0]), (1.0 / m.arrays.minv[1])
     rp0 = data["meshes"][0]["contact_radius_pinion"]["mean"]
     rg0 = data["meshes"][0]["contact_radius_gear"]["mean"]
     wn = lambda k: math.sqrt(k * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig)) / (2 * math.pi)  # noqa: E731
-    _plot_hypoid([base, loaded], ["constant k0", "k0 ~ T^(1/3) (load-dependent)"],
+    _plot_hypoid([base, loaded, loaded_half], ["constant k0", "k0 ~ T^(1/3) (load-dependent)", "k0 ~ T^(1/2)"],
                  out / "hypoid_axle_stiffness.png",
                  "hypoid_axle: mean mesh stiffness independent of / dependent on the torque")
     rep.figures.append("hypoid_axle_stiffness.png")
     rep.numbers["load_dependent"] = {"coexisting_kmh": loaded["coexisting"], "impacts_up": loaded["ssi_up"],
-                                     "impacts_down": loaded["ssi_down"]}
+                                     "impacts_down": loaded["ssi_down"],
+                                     "exponent_half_coexisting_kmh": loaded_half["coexisting"]}
     rep.add("Speed sweeps 40-140 km/h, acceleration and deceleration (section 3.1, Fig. 8)", f"""
 Pinion torque at each speed from the road load (`road_load.steady_torque`, the model's vehicle at the
 pinion shaft), {len(speeds)} speeds every {step:g} km/h, 300 mesh periods of transient and 100 recorded at
@@ -338,17 +343,20 @@ k0(T) = k_ref (T / T_ref)^(1/3), the harmonics scaled with it, anchored at 118 k
 (`SweepSettings.linked`), so the natural frequency runs from {wn(k_ref * factor[0]):.0f} Hz at 40 km/h to
 {wn(k_ref * factor[-1]):.0f} Hz at 140 km/h.
 
-| | paper | ours, constant k0 | ours, k0 ~ T^(1/3) |
-|---|---|---|---|
+| | paper | ours, constant k0 | ours, k0 ~ T^(1/3) | ours, k0 ~ T^(1/2) |
+|---|---|---|---|---|
 | coexisting branches | 59-94 km/h | {fmt_bands(base['coexisting'], 'km/h')} | {
-fmt_bands(loaded['coexisting'], 'km/h')} |
-| impacts, acceleration | | {fmt_bands(base['ssi_up'], 'km/h')} | {fmt_bands(loaded['ssi_up'], 'km/h')} |
-| impacts, deceleration | | {fmt_bands(base['ssi_down'], 'km/h')} | {fmt_bands(loaded['ssi_down'], 'km/h')} |
+fmt_bands(loaded['coexisting'], 'km/h')} | {fmt_bands(loaded_half['coexisting'], 'km/h')} |
+| impacts, acceleration | | {fmt_bands(base['ssi_up'], 'km/h')} | {fmt_bands(loaded['ssi_up'], 'km/h')} | {
+fmt_bands(loaded_half['ssi_up'], 'km/h')} |
+| impacts, deceleration | | {fmt_bands(base['ssi_down'], 'km/h')} | {fmt_bands(loaded['ssi_down'], 'km/h')} | {
+fmt_bands(loaded_half['ssi_down'], 'km/h')} |
 
 ![stiffness](hypoid_axle_stiffness.png)
 
 The band moves towards the paper's as far as a stiffness that falls with the load lowers the natural
-frequency at low speed; how far it moves depends on the chosen exponent and anchor (the paper's TCA
+frequency at low speed; how far it moves depends on the chosen exponent (the last column: 1/2, the
+natural frequency from {wn(k_ref * factor[0] ** 1.5):.0f} Hz at 40 km/h) and anchor (the paper's TCA
 data would fix both). These bands are robust to the machine (they are periodic responses, NI or SSI,
 not chaos); the exact edge speeds move by one grid step with the step size of the sweep.
 """)
