@@ -81,8 +81,8 @@ def test_rosenstein_on_lorenz(lorenz_x):
 def test_rosenstein_on_lorenz_is_unbiased_over_trajectories():
     """A user has one realisation, which the last bit of the integrator decides, so the estimate must
     centre on 0.906, not only pass on the fixture's trajectory. Over 8 trajectories the mean is within
-    0.04 (with the fit from 10 % of the rise it came out near 0.95: biased by the curve's steep start;
-    one realisation spreads by about 0.05)."""
+    0.04 (with the fit from 10 % of the rise it came out at 0.971 here: biased by the curve's steep
+    start; one realisation spreads by about 0.05)."""
     def rhs(t, s):
         x, y, z = s
         return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
@@ -90,7 +90,8 @@ def test_rosenstein_on_lorenz_is_unbiased_over_trajectories():
     starts = np.random.default_rng(7).normal(0.0, 5.0, (8, 3)) + [0.0, 0.0, 20.0]
     lams = []
     for start in starts:
-        sol = solve_ivp(rhs, (0.0, 150.0), start, t_eval=np.arange(0.0, 150.0, dt), rtol=1e-9, atol=1e-9)
+        sol = solve_ivp(rhs, (0.0, 150.0), start, t_eval=np.arange(0.0, 150.0, dt), method="DOP853", rtol=1e-9,
+                        atol=1e-9)
         lams.append(largest_lyapunov(sol.y[0][int(50.0 / dt):], dt).exponent)
     assert np.mean(lams) == pytest.approx(0.906, abs=0.04)
     assert all(abs(lam - 0.906) < 0.2 for lam in lams)
