@@ -36,6 +36,7 @@ from gear_dynamics.control.delay_feedback import DelayFeedback
 from gear_dynamics.control.delay_stability import LoopSetting, model_loop, predict, torque_arm
 from gear_dynamics.errors import ConfigError
 from gear_dynamics.nodes import topics
+from gear_dynamics.nodes.arrays import float64_field
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
 from gear_dynamics.nodes.runner import run_node
@@ -88,9 +89,9 @@ def command_message(out, state_msg, fb: DelayFeedback, p: dict, enabled: bool):
     msg.unit = DampingCommand.UNIT_FORCE if p["unit"] == "force" else DampingCommand.UNIT_TORQUE
     msg.command_limit = p["command_limit"]
     msg.rate_limit = p["rate_limit"]
-    msg.command = out.command.tolist()
-    msg.displacement_term = out.displacement_term.tolist()
-    msg.velocity_term = out.velocity_term.tolist()
+    msg.command = float64_field(out.command)
+    msg.displacement_term = float64_field(out.displacement_term)
+    msg.velocity_term = float64_field(out.velocity_term)
     msg.displacement_gain = p["displacement_gain"]
     msg.velocity_gain = p["velocity_gain"]
     msg.displacement_delay, msg.velocity_delay = fb.realised_delays

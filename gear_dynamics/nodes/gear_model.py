@@ -24,6 +24,7 @@ from gear_dynamics.errors import ConfigError
 from gear_dynamics.hil.drive_input import INPUT_OK, REJECT_CAUSES, DriveInput, DriveSample
 from gear_dynamics.hil.live_model import MODES, LiveModel, LiveModelConfig
 from gear_dynamics.nodes import topics
+from gear_dynamics.nodes.arrays import float64_field, int8_field
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
 
@@ -67,13 +68,13 @@ def mesh_state_message(res, mesh: str, model_name: str, t0_ns: int, sample_perio
     msg.source = MeshStateBlock.SOURCE_SIMULATOR
     msg.model_name = model_name
     msg.mesh_name = mesh
-    msg.dte = ms.dte.tolist()
-    msg.dte_rate = ms.dte_rate.tolist()
-    msg.mesh_force = ms.force.tolist()
-    msg.pinion_speed = ms.pinion_speed.tolist()
-    msg.gear_speed = ms.gear_speed.tolist()
-    msg.mesh_phase = ms.mesh_phase.tolist()
-    msg.contact_state = ms.contact.tolist()
+    msg.dte = float64_field(ms.dte)
+    msg.dte_rate = float64_field(ms.dte_rate)
+    msg.mesh_force = float64_field(ms.force)
+    msg.pinion_speed = float64_field(ms.pinion_speed)
+    msg.gear_speed = float64_field(ms.gear_speed)
+    msg.mesh_phase = float64_field(ms.mesh_phase)
+    msg.contact_state = int8_field(ms.contact)
     return msg
 
 

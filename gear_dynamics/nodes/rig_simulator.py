@@ -44,6 +44,7 @@ from gear_dynamics.io.can_codec import (
 )
 from gear_dynamics.io.slcan import default_pty_link
 from gear_dynamics.nodes import topics
+from gear_dynamics.nodes.arrays import float64_field, int8_field
 from gear_dynamics.nodes.can_bridge import ros_time
 from gear_dynamics.nodes.diagnostics import OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
@@ -361,9 +362,9 @@ class RigSimulator(Node):
             msg.source = self._MeshStateBlock.SOURCE_SIMULATOR
             msg.model_name, msg.mesh_name = stream.model_name, mesh
             dte, rate, force, wp, wg, phase, contact = arrays
-            msg.dte, msg.dte_rate, msg.mesh_force = dte.tolist(), rate.tolist(), force.tolist()
-            msg.pinion_speed, msg.gear_speed, msg.mesh_phase = wp.tolist(), wg.tolist(), phase.tolist()
-            msg.contact_state = contact.astype(np.int8).tolist()
+            msg.dte, msg.dte_rate, msg.mesh_force = float64_field(dte), float64_field(rate), float64_field(force)
+            msg.pinion_speed, msg.gear_speed = float64_field(wp), float64_field(wg)
+            msg.mesh_phase, msg.contact_state = float64_field(phase), int8_field(contact)
             self.measured_pub.publish(msg)
 
     def on_health(self) -> None:
