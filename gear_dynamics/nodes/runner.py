@@ -39,6 +39,17 @@ def freeze_heap() -> None:
     gc.freeze()
 
 
+def _stopping(rclpy, wait_s: float = 0.5) -> bool:
+    """Whether the default context is shut down (a stop signal), waiting up to ``wait_s`` for it."""
+    import time
+    end = time.monotonic() + wait_s
+    while rclpy.ok():
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def run_node(factory, args=None, executor_threads: int = 1) -> int:
     argv = list(sys.argv if args is None else args)
     own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
@@ -68,8 +79,10 @@ def run_node(factory, args=None, executor_threads: int = 1) -> int:
             pass
         except Exception:
             # SIGINT/SIGTERM shut the context down while a callback was publishing ("publisher's
-            # context is invalid"): that is the stop we were asked for, not a fault
-            if rclpy.ok():
+            # context is invalid") or a message was being taken ("Unable to convert call argument"):
+            # that is the stop we were asked for, not a fault. rclpy shuts the context down from its
+            # own signal thread, which can come a moment after the error: give it that moment
+            if not _stopping(rclpy):
                 raise
         return 0
     finally:
