@@ -20,15 +20,18 @@ def logistic(r, n, x0=0.3, burn=1000):
     return out
 
 
+def lorenz(t, s):
+    """The Lorenz system, sigma 10, rho 28, beta 8/3."""
+    x, y, z = s
+    return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
+
+
 @pytest.fixture(scope="module")
 def lorenz_x():
-    """x(t) of the Lorenz system (sigma 10, rho 28, beta 8/3) every 0.01, 100 time units after 50 of transient."""
-    def rhs(t, s):
-        x, y, z = s
-        return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
+    """x(t) of the Lorenz system every 0.01, 100 time units after 50 of transient."""
     dt = 0.01
     t = np.arange(0.0, 150.0, dt)
-    sol = solve_ivp(rhs, (0.0, 150.0), [1.0, 1.0, 1.0], t_eval=t, method="DOP853", rtol=1e-10, atol=1e-10)
+    sol = solve_ivp(lorenz, (0.0, 150.0), [1.0, 1.0, 1.0], t_eval=t, method="DOP853", rtol=1e-10, atol=1e-10)
     assert sol.success
     return sol.y[0][int(50.0 / dt):], dt
 
@@ -83,14 +86,11 @@ def test_rosenstein_on_lorenz_is_unbiased_over_trajectories():
     centre on 0.906, not only pass on the fixture's trajectory. Over 8 trajectories the mean is within
     0.04 (with the fit from 10 % of the rise it came out at 0.971 here: biased by the curve's steep
     start; one realisation spreads by about 0.05)."""
-    def rhs(t, s):
-        x, y, z = s
-        return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
     dt = 0.01
     starts = np.random.default_rng(7).normal(0.0, 5.0, (8, 3)) + [0.0, 0.0, 20.0]
     lams = []
     for start in starts:
-        sol = solve_ivp(rhs, (0.0, 150.0), start, t_eval=np.arange(0.0, 150.0, dt), method="DOP853", rtol=1e-9,
+        sol = solve_ivp(lorenz, (0.0, 150.0), start, t_eval=np.arange(0.0, 150.0, dt), method="DOP853", rtol=1e-9,
                         atol=1e-9)
         lams.append(largest_lyapunov(sol.y[0][int(50.0 / dt):], dt).exponent)
     assert np.mean(lams) == pytest.approx(0.906, abs=0.04)

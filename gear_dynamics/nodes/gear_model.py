@@ -197,12 +197,12 @@ class GearModel(Node):
             res = self.live.step()
             self.compute.append(res.compute_s)
             self.blocks += 1
-            t_pub = time.monotonic()
+            t_pub = time.monotonic() - self.wall0
             for m in self.meshes:
                 self.state_pub.publish(mesh_state_message(res, m, self.model_name, self.t0_ns,
                                                           self.p["sample_period"]))
             done = time.monotonic() - self.wall0
-            self.publish.append(done + self.wall0 - t_pub)
+            self.publish.append(done - t_pub)
             if done > block_start + T:
                 self.deadline_misses += 1
                 self.last_miss = done
@@ -257,6 +257,11 @@ class GearModel(Node):
             self.diag.set(WARN, "deadline missed: the model is not keeping real time", **values)
         else:
             self.diag.set(OK, "running", **values)
+
+
+    def destroy_node(self):
+        gc.callbacks.remove(self._on_gc)      # a process-wide hook: it goes with the node
+        return super().destroy_node()
 
 
 def main(args=None) -> int:

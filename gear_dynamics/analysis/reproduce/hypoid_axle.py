@@ -45,6 +45,20 @@ def _load_dependent_stiffness(data, vehicle, torques, exponent: float = 1.0 / 3.
     return linked
 
 
+def _natural_frequency(data, source, k0: float) -> float:
+    """The pair's torsional natural frequency sqrt(k0 (I_p R_g0^2 + I_g R_p0^2) / (I_p I_g)), rad/s."""
+    m = compiled_with(data, source)
+    ip, ig = 1.0 / m.arrays.minv[0], 1.0 / m.arrays.minv[1]
+    mesh = data["meshes"][0]
+    rp0, rg0 = float(mesh["contact_radius_pinion"]["mean"]), float(mesh["contact_radius_gear"]["mean"])
+    return math.sqrt(k0 * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig))
+
+
+def _mesh_frequency(data, vehicle, kmh):
+    """The mesh frequency (rad/s) at cruising speed ``kmh``: N_p times the steady pinion speed."""
+    return np.asarray(kmh) / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(data["meshes"][0]["teeth_pinion"])
+
+
 def _hypoid_vehicle(data):
     from gear_dynamics.model.road_load import Vehicle
     road = next(ld for ld in data["loads"] if ld["type"] == "road_load")
@@ -134,7 +148,7 @@ def _hypoid_continuation(data, source, vehicle, zeta: float, steps: int = 128, l
     reduced["meshes"][0]["phase"] = {"frequency": 1.0}          # set per point by the link below
     kmh = np.linspace(30.0, 150.0, 241)
     torque = np.array([steady_torque(vehicle, v) for v in kmh])
-    w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(data["meshes"][0]["teeth_pinion"])
+    w_mesh = _mesh_frequency(data, vehicle, kmh)
     flow = ModelFlow(reduced, source, "drives[pinion_torque].value", steps_per_period=steps,
                      overrides={"meshes[0].damping.ratio": zeta},
                      linked=[("meshes[0].phase.frequency", torque, w_mesh)]
@@ -297,19 +311,18 @@ RK4 step's.
     t_ref = steady_torque(vehicle, HERTZ_ANCHOR_KMH)
     k_ref = float(data["meshes"][0]["stiffness"]["mean"])
     tq = np.array([steady_torque(vehicle, v) for v in speeds])
-    factor = (tq / t_ref) ** (1.0 / 3.0)
     linked = _load_dependent_stiffness(data, vehicle, tq)
+    factor = np.array(linked[0][2]) / k_ref               # k0(T) / k_ref at each speed, the law's own numbers
     res_k, by_tk = _hypoid_sweep(data, source, speeds, vehicle, client, progress, linked=linked)
     loaded = _branch_table(res_k, by_tk)
     # the exponent is a choice: a stiffer law (more tooth pairs sharing the load as it grows) for comparison
     res_h, by_th = _hypoid_sweep(data, source, speeds, vehicle, client, progress,
                                  linked=_load_dependent_stiffness(data, vehicle, tq, exponent=0.5))
     loaded_half = _branch_table(res_h, by_th)
-    m = compiled_with(data, source)
-    ip, ig = (1.0 / m.arrays.minv[0]), (1.0 / m.arrays.minv[1])
-    rp0 = data["meshes"][0]["contact_radius_pinion"]["mean"]
-    rg0 = data["meshes"][0]["contact_radius_gear"]["mean"]
-    wn = lambda k: math.sqrt(k * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig)) / (2 * math.pi)  # noqa: E731
+    hz_per_sqrt_k = _natural_frequency(data, source, 1.0) / (2 * math.pi)
+
+    def wn(k):                                            # Hz: w_n grows as sqrt(k0)
+        return hz_per_sqrt_k * math.sqrt(k)
     _plot_hypoid([base, loaded, loaded_half], ["constant k0", "k0 ~ T^(1/3) (load-dependent)", "k0 ~ T^(1/2)"],
                  out / "hypoid_axle_stiffness.png",
                  "hypoid_axle: mean mesh stiffness independent of / dependent on the torque")
@@ -592,18 +605,15 @@ def _plot_family(study, tabs, path, backlash_um=75.0):
 def _parametric_studies(rep, data, source, speeds, vehicle, out, client, progress):
     """Figs. 12-17 as families of brute-force sweeps up and down (stable responses only: a sweep finds
     what attracts, where the paper's AUTO branches also show the unstable ones)."""
-    mesh = data["meshes"][0]
-    m = compiled_with(data, source)
-    ip, ig = 1.0 / m.arrays.minv[0], 1.0 / m.arrays.minv[1]
-    rp0, rg0 = float(mesh["contact_radius_pinion"]["mean"]), float(mesh["contact_radius_gear"]["mean"])
-    wn = math.sqrt(float(mesh["stiffness"]["mean"]) * (ip * rg0 ** 2 + ig * rp0 ** 2) / (ip * ig))
+    wn = _natural_frequency(data, source, float(data["meshes"][0]["stiffness"]["mean"]))
     # the speed where the mesh frequency is w_n / 2 (the superharmonic 2 w_mesh = w_n)
     kmh = np.linspace(speeds[0], speeds[-1], 2001)
-    w_mesh = kmh / 3.6 / vehicle.tyre_radius_m * vehicle.ratio * float(mesh["teeth_pinion"])
+    w_mesh = _mesh_frequency(data, vehicle, kmh)
     v_super = float(np.interp(wn / 2, w_mesh, kmh))
     window = (v_super - 10.0, v_super + 10.0)
     summary, sections, numbers, by_key = [], [], {}, {}
-    for study in _parametric_studies_of(data):
+    studies = _parametric_studies_of(data)
+    for study in studies:
         tabs = []
         for v in study.values:
             r, bt = _hypoid_sweep(data, source, speeds, vehicle, client, progress, overrides=study.cases(v))
@@ -649,7 +659,7 @@ max DTE at {window[0]:.0f}-{window[1]:.0f} km/h (um) |
         summary.append(f"| {study.figure} | {study.symbol} {', '.join(f'{v:g}' for v in study.values)} | "
                        f"{study.paper} | {ours} | {agreement} |")
     rep.numbers["parametric"] = numbers
-    reading = _te_reading(data, vehicle, _parametric_studies_of(data), by_key)
+    reading = _te_reading(data, vehicle, studies, by_key)
     rep.add("Parametric studies: stiffness phase, contact radii, transmission error (section 3.3, Figs. 12-17)",
             f"""
 Each of the paper's families as brute-force sweeps, 40-140 km/h up and down with the state carried (as
