@@ -90,8 +90,10 @@ def test_rosbag2_layout(tmp_path):
 def test_definition_text_appends_dependencies_as_rosbag2_does():
     from gear_dynamics.io.ros_schema import message_definition
     text = message_definition("gear_dynamics_msgs/msg/MeshStateBlock")
-    parts = text.split("=" * 80 + "\n")
-    assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/msg/Header", "MSG: builtin_interfaces/msg/Time"]
+    parts = text.split("\n" + "=" * 80 + "\n")
+    # named as the fields spell them (rosbag2's recorder; Foxglove's parser needs exactly this)
+    assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
+    assert parts[0].endswith("\n")                      # the .msg text as installed, then the newline
 
 
 @pytest.mark.parametrize("split", [{"max_file_size": 70_000}, {"max_file_duration": 0.1}])
@@ -148,7 +150,7 @@ def write_rosbags_bag(path, n=25):
         cb = w.add_connection("/gear/state", Block.__msgtype__, typestore=ts)
         for i in range(n):
             t = 1_700_000_000_000_000_000 + i * 20_000_000
-            h = Header(stamp=Time(sec=1_700_000_000, nanosec=i * 20_000_000), frame_id="rig")
+            h = Header(stamp=Time(sec=1_700_000_000 + i // 50, nanosec=(i % 50) * 20_000_000), frame_id="rig")
             d = Drive(header=h, source=2, source_id="other", motor_speed=10.0 * i, motor_torque=1.0,
                       brake_torque=0.5)
             arr = np.arange(8, dtype=np.float64) + i

@@ -64,7 +64,8 @@ class Listener:
 
 def play(bag, *args, timeout=60):
     return subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(bag),
-                           "--wait-for-subscribers", "15", *args], capture_output=True, text=True, cwd=REPO,
+                           "--wait-for-subscribers", "15", "--require-subscribers", *args],
+                          capture_output=True, text=True, cwd=REPO,
                           timeout=timeout)
 
 
@@ -164,3 +165,43 @@ def test_bad_arguments_are_one_line(bag):
     for args in (["--rate", "0"], ["--remap", "rig:=x"]):
         out = play(bag, *args)
         assert out.returncode == 2 and "Traceback" not in out.stderr and "error:" in out.stderr, out.stderr
+
+
+COUNTER = r"""
+import sys, time, rclpy
+from rclpy.qos import QoSProfile
+from gear_dynamics_msgs.msg import DriveState
+rclpy.init()
+node = rclpy.create_node("counter")
+got = []
+node.create_subscription(DriveState, "/rig/drive", lambda m: got.append(m.motor_speed), QoSProfile(depth=1000))
+print("subscribed", flush=True)
+want, end = int(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+while len(got) < want and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print("count", len(got), "in_order", got == sorted(got), flush=True)
+"""
+
+
+def test_default_play_loses_nothing_to_a_subscriber_already_in_the_graph_on_a_loaded_machine(tmp_path):
+    """A foreign (rosbags-written) bag of 501 DriveState played with the default options into another
+    process that subscribed before the player started, with both cores kept busy: every message arrives.
+    (Before the default discovery wait, 361-376 of 501 arrived here: the first ~1.3 s went unmatched.)"""
+    from test_bag_format import write_rosbags_bag
+    write_rosbags_bag(tmp_path / "rb", n=501)
+    busy = "import time\nend = time.time() + 60\nwhile time.time() < end: pass"
+    load = [subprocess.Popen([sys.executable, "-c", busy]) for _ in range(2)]
+    counter = subprocess.Popen([sys.executable, "-c", COUNTER, "501", "60"], stdout=subprocess.PIPE, text=True,
+                               cwd=REPO)
+    try:
+        assert counter.stdout.readline().strip() == "subscribed"
+        out = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(tmp_path / "rb"),
+                              "--topics", "/rig/drive"], capture_output=True, text=True, cwd=REPO, timeout=90)
+        assert out.returncode == 0, out.stderr
+        assert "waited" in out.stderr and "1 subscriber(s) matched on 1 of 1 played topic(s)" in out.stderr, out.stderr
+        result = counter.communicate(timeout=70)[0]
+    finally:
+        for p in load + [counter]:
+            p.kill()
+            p.wait()
+    assert "count 501 in_order True" in result, (result, out.stderr)

@@ -36,7 +36,8 @@ def replay_analyses(node, executor, rate: float) -> list:
         with NodeProcess("mesh_analyzer") as an:
             an.wait_ready(120)
             out = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(BAG), "--topics",
-                                  "/gear/state", "--rate", str(rate), "--wait-for-subscribers", "30", "--delay", "2"],
+                                  "/gear/state", "--rate", str(rate), "--wait-for-subscribers", "30",
+                                  "--require-subscribers", "--delay", "2"],
                                  capture_output=True, text=True, cwd=REPO, timeout=120)
             assert out.returncode == 0, out.stderr
             last, end = -1, time.monotonic() + 30

@@ -92,7 +92,7 @@ def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
     try:
         fresh.wait_ready(60)
         play = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(trimmed),
-                               "--wait-for-subscribers", "20"], capture_output=True, text=True,
+                               "--wait-for-subscribers", "20", "--require-subscribers"], capture_output=True, text=True,
                               env=node_env(), timeout=180)
         assert play.returncode == 0, play.stdout + play.stderr
         time.sleep(2.0)

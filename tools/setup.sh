@@ -17,6 +17,9 @@
 #               package.xml, config/, launch/ and the ament index marker; a .pth
 #               file sets AMENT_PREFIX_PATH=$VENV when unset, so ament_index_python
 #               finds the venv's packages with nothing sourced.
+#   5. js       test/js/: Foxglove's own decoders and WebSocket client (npm ci from
+#               test/js/package-lock.json into test/js/node_modules), which the
+#               interop tests run under node
 #
 # Environment:
 #   GEAR_DYNAMICS_VENV  venv location (default: <repo>/.venv)
@@ -160,6 +163,23 @@ EOF
     printf '%s\n' "import os, sys; os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)" \
         > "$site/gear_dynamics_ament_prefix.pth"
     stamp_set pkg "$h_pkg"
+fi
+
+# ---------------------------------------------------------------- 5. js
+JS="$REPO/test/js"
+h_js="$(hash_inputs test/js/package.json test/js/package-lock.json)"
+if stamp_ok js "$h_js" && [ -f "$JS/node_modules/.package-lock.json" ]; then
+    log "js: up to date"
+else
+    if ! command -v npm > /dev/null && [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null; then
+        log "js: node/npm missing, installing Debian's nodejs and npm"
+        run_logged js-apt sh -c 'apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y nodejs npm'
+    fi
+    command -v node > /dev/null && command -v npm > /dev/null \
+        || die "node and npm are needed for the interop tests (Debian: apt-get install nodejs npm)"
+    log "js: npm ci in test/js (Foxglove's decoders, pinned by package-lock.json)"
+    run_logged js npm ci --prefix "$JS" --ignore-scripts --no-audit --no-fund
+    stamp_set js "$h_js"
 fi
 
 log "done: $VENV ($(cat "$STATE/pkg-libexec.log" 2>/dev/null | tail -n 1))"

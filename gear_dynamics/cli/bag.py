@@ -1,9 +1,10 @@
-"""``gear-dynamics bag info|play|export|recover|import-can``: the bag tools.
+"""``gear-dynamics bag info|play|export|recover|fix-schemas|import-can``: the bag tools.
 
     gear-dynamics bag info bags/sample_run
     gear-dynamics bag play bags/sample_run --rate 1 --topics /rig/drive
     gear-dynamics bag export bags/sample_run --topic /gear/state --fields dte mesh_force -o state.csv
     gear-dynamics bag recover bags/killed_run
+    gear-dynamics bag fix-schemas bags/old_run
     gear-dynamics bag import-can run.blf --dbc config/rig.dbc -o bags/run_blf
 
 A damaged bag (cut or changed bytes) is used up to the damage: the command prints
@@ -56,6 +57,12 @@ def run_recover(args) -> int:
     return 0
 
 
+def run_fix_schemas(args) -> int:
+    from gear_dynamics.io.bag.fix_schemas import fix_schemas
+    print(fix_schemas(args.bag).summary())
+    return 0
+
+
 def run_import_can(args) -> int:
     from gear_dynamics.io.bag.import_can import import_can_log
     res = import_can_log(args.log, args.output, dbc=args.dbc, channel=args.channel, frame_id=args.frame_id,
@@ -68,7 +75,7 @@ def run_import_can(args) -> int:
 
 def register(subparsers) -> None:
     from gear_dynamics.nodes.player import add_arguments
-    p = subparsers.add_parser("bag", help="rosbag2 MCAP bags: info, play, export, recover, import-can",
+    p = subparsers.add_parser("bag", help="rosbag2 MCAP bags: info, play, export, recover, fix-schemas, import-can",
                               description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="bag_command", required=True)
 
@@ -95,6 +102,11 @@ def register(subparsers) -> None:
     q = sub.add_parser("recover", help="make a bag whose recorder was killed readable (index, summary, metadata)")
     q.add_argument("bag", help="bag folder (or one of its .mcap files)")
     q.set_defaults(run=run_recover)
+
+    q = sub.add_parser("fix-schemas", help="rewrite schema texts as rosbag2 writes them (bags written before "
+                       "2026-12-21 do not open in Foxglove)")
+    q.add_argument("bag", help="bag folder (or one of its .mcap files)")
+    q.set_defaults(run=run_fix_schemas)
 
     q = sub.add_parser("import-can", help="a CAN log (ASC, BLF, candump) -> bag with /rig/can/rx and /rig/drive")
     q.add_argument("log", help="CAN log file: .asc .blf .log (candump) .csv .trc")

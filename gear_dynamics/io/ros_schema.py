@@ -5,10 +5,9 @@ the ``<Type>.json`` type description rosidl generates), found through the ament
 index, so the recorder (MCAP schemas), the live view (Foxglove channels) and the
 bag tools describe a type exactly the same way.
 
-The complete definition follows rosbag2's ``ros2msg`` encoding
-(docs/message_definition_encoding.md in ros2/rosbag2): the top-level ``.msg`` text,
-then for every dependency, depth first in order of appearance, a line of 80 ``=``,
-a line ``MSG: pkg/msg/Type`` and that type's text.
+The complete definition is the text rosbag2's recorder writes (``ros2msg``, see
+:func:`message_definition`): the top-level ``.msg`` text, then for every dependency a
+line of 80 ``=``, a line ``MSG: <name as the field spells it>`` and that type's text.
 """
 from __future__ import annotations
 
@@ -18,8 +17,10 @@ from functools import cache
 from pathlib import Path
 
 DELIMITER = "=" * 80
+# rosbag2's PRIMITIVE_TYPES (it has no ``wstring``: a ``wstring`` field would be looked up
+# as a message type there; no type of this project uses one).
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-               "uint32", "int64", "uint64", "string", "wstring"}
+               "uint32", "int64", "uint64", "string"}
 
 
 class SchemaError(LookupError):
@@ -54,40 +55,92 @@ def msg_text(type_name: str) -> str:
     return path.read_text()
 
 
-def _field_types(text: str, pkg: str) -> list[str]:
-    """Nested message types referenced by the fields of a ``.msg`` text, in order."""
-    out = []
-    for line in text.splitlines():
-        body = line.split("#", 1)[0].strip()
-        if not body or "=" in body.split()[1 if len(body.split()) > 1 else 0]:
-            continue
-        typ = re.sub(r"\[.*?\]$", "", body.split()[0])
-        typ = typ.split("<=")[0]
+# rosbag2's field-type pattern (rosbag2_cpp local_message_definition_source.cpp): the first
+# word of a line, an optional array suffix, then white space. Constants (``uint8 X=1``) match
+# with their primitive type; comments never match.
+_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+
+
+def dependencies(text: str, pkg: str) -> list[str]:
+    """The nested types a ``.msg`` text refers to, named as rosbag2 names them, sorted.
+
+    A qualified field type keeps its spelling (``std_msgs/Header``); an unqualified one
+    gets the package it is used in (``gear_dynamics_msgs/DriveState``). rosbag2 keeps
+    them in a ``std::set``, so they come out in byte order, each once.
+    """
+    out = set()
+    for match in _FIELD_TYPE.finditer(text):
+        typ = match.group(1)
         if typ in _PRIMITIVES:
             continue
-        if "/" not in typ:
-            typ = "std_msgs/Header" if typ == "Header" else f"{pkg}/{typ}"
-        out.append(normalize(typ))
-    return out
+        out.add(typ if "/" in typ else f"{pkg}/{typ}")
+    return sorted(out)
+
+
+def assemble_definition(type_name: str, texts) -> str:
+    """The complete ``ros2msg`` definition of ``type_name``, put together as rosbag2's recorder does.
+
+    rosbag2's ``LocalMessageDefinitionSource::get_full_text``: the type's ``.msg`` text
+    as it is, then, depth first over each text's :func:`dependencies` and once per
+    type name in the whole definition, a newline, 80 ``=``, ``MSG: <name>`` with the
+    name as the field spelled it, and that type's text. ``texts(name)`` returns the
+    ``.msg`` text of a type (any spelling, see :func:`normalize`). Foxglove's parser
+    (``@foxglove/rosmsg``) resolves a field's type by exactly the ``MSG:`` name, so
+    ``MSG: std_msgs/msg/Header`` under a field ``std_msgs/Header`` fails there.
+    """
+    seen: set[str] = set()
+
+    def full_text(name: str) -> str:
+        pkg = normalize(name).split("/")[0]
+        text = texts(name)
+        for dep in dependencies(text, pkg):
+            if dep not in seen:
+                seen.add(dep)
+                text += f"\n{DELIMITER}\nMSG: {dep}\n{full_text(dep)}"
+        return text
+
+    return full_text(normalize(type_name))
 
 
 @cache
 def message_definition(type_name: str) -> str:
-    """The complete ``ros2msg`` definition of a type (the MCAP schema data rosbag2 writes)."""
-    top = normalize(type_name)
-    parts = [msg_text(top).rstrip("\n")]
-    seen = {top}
+    """The complete ``ros2msg`` definition of an installed type (the MCAP schema data rosbag2 writes)."""
+    return assemble_definition(type_name, msg_text)
 
-    def visit(t):
-        pkg = t.split("/")[0]
-        for dep in _field_types(msg_text(t), pkg):
-            if dep in seen:
-                continue
-            seen.add(dep)
-            parts.append(f"{DELIMITER}\nMSG: {dep}\n{msg_text(dep).rstrip(chr(10))}")
-            visit(dep)
-    visit(top)
-    return "\n".join(parts) + "\n"
+
+def split_definition(text: str) -> tuple[str, dict[str, str]]:
+    """A complete ``ros2msg`` definition -> (top-level text, {pkg/msg/Type: text}) of its parts.
+
+    Accepts either spelling of the ``MSG:`` names and either layout around the delimiter
+    (rosbag2's blank line before it, or none); each part keeps or gets its final newline,
+    as a ``.msg`` file has it.
+    """
+    top, *chunks = re.split(rf"\n*^{DELIMITER}\n", text, flags=re.M)
+    parts = {}
+    for chunk in chunks:
+        head, _, body = chunk.partition("\n")
+        if not head.startswith("MSG: "):
+            raise SchemaError(f"definition part without its 'MSG: <type>' line: {head[:60]!r}")
+        parts[normalize(head[len("MSG: "):])] = body if body.endswith("\n") else body + "\n"
+    return (top if top.endswith("\n") else top + "\n"), parts
+
+
+def canonical_definition(type_name: str, text: str) -> str:
+    """``text`` (a complete definition of ``type_name`` in any layout) rewritten as rosbag2 writes it.
+
+    Only the parts ``text`` carries are used, so a definition of types not installed here
+    is rewritten too; a part it lacks is a SchemaError.
+    """
+    top, parts = split_definition(text)
+
+    def part(name: str) -> str:
+        key = normalize(name)
+        if key == normalize(type_name):
+            return top
+        if key not in parts:
+            raise SchemaError(f"the definition of {type_name} lacks the part {key}")
+        return parts[key]
+    return assemble_definition(type_name, part)
 
 
 @cache

@@ -20,6 +20,9 @@ import time
 from dataclasses import dataclass, field
 
 MIN_DEPTH = 100
+WAIT_SUBSCRIBERS_S = 5.0    # default bound of the wait for the graph's subscribers before the first message
+GRAPH_SETTLE_S = 1.0        # the graph seen unchanged this long, every subscriber in it matched: discovery done
+GRAPH_POLL_S = 0.05
 
 
 def parse_remap(items) -> dict:
@@ -52,8 +55,8 @@ class Player:
 
     def __init__(self, bag, *, rate: float = 1.0, loop: bool = False, topics=None, remap: dict | None = None,
                  clock: bool = False, clock_rate: float = 100.0, start: float = 0.0, duration: float | None = None,
-                 delay: float = 0.5, wait_subscribers: float = 0.0, node_name: str = "player", context=None,
-                 log=None):
+                 delay: float = 0.0, wait_subscribers: float = WAIT_SUBSCRIBERS_S, require_subscribers: bool = False,
+                 node_name: str = "player", context=None, log=None):
         from gear_dynamics.errors import ConfigError
         from gear_dynamics.io.bag import BagReader
         if not rate > 0:
@@ -70,6 +73,7 @@ class Player:
         self.duration = duration
         self.delay = delay
         self.wait_subscribers = wait_subscribers
+        self.require_subscribers = require_subscribers
         self.log = log or (lambda text: print(text, file=sys.stderr))
         self.stats = PlayStats()
         infos = self.reader.topics()
@@ -113,15 +117,50 @@ class Player:
                      + ", ".join(f"{n} ({ty})" for ty, n in sorted(missing.items())))
         self.clock_pub = self.node.create_publisher(Clock, "/clock", 10) if self.clock else None
 
+    def _graph_view(self) -> tuple:
+        """(nodes in the graph, ((output topic, subscriptions in the graph, matched to our publisher), ...))."""
+        topics = tuple((out, self.node.count_subscribers(out), p.get_subscription_count())
+                       for out, p in ((self.remap.get(n, n), p) for n, p in sorted(self.publishers.items())))
+        return tuple(sorted(self.node.get_node_names_and_namespaces())), topics
+
     def _wait_for_subscribers(self) -> None:
-        end = time.monotonic() + self.wait_subscribers
-        while time.monotonic() < end:
-            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
-                return
-            time.sleep(0.05)
-        lonely = [n for n, p in self.publishers.items() if p.get_subscription_count() == 0]
-        if lonely:
-            self.log(f"warning: no subscriber after {self.wait_subscribers:g} s on {', '.join(lonely)}")
+        """Wait (at most ``wait_subscribers`` s) until discovery has settled and every subscriber in the
+        graph on a played topic is matched to our publisher, so that none misses the first messages.
+
+        Discovery has settled when another node is in the graph and the graph (its nodes, and each
+        played topic's subscriptions and matches) stayed unchanged for GRAPH_SETTLE_S. A graph that
+        is still empty is not taken as settled: on a loaded machine the first participant can take
+        over a second to be discovered, so a player with nobody to play to waits the whole bound.
+        With ``require_subscribers`` every played topic must also have one (for subscribers that
+        are still starting).
+        """
+        t0 = time.monotonic()
+        end = t0 + self.wait_subscribers
+        last, since = None, t0
+        while True:
+            now = time.monotonic()
+            view = self._graph_view()
+            if view != last:
+                last, since = view, now
+            nodes, topics = view
+            others = any((name, ns) != (self.node.get_name(), self.node.get_namespace()) for name, ns in nodes)
+            matched = others and all(m >= g for _, g, m in topics)
+            present = all(m > 0 for _, _, m in topics) or not self.require_subscribers
+            if matched and present and now - since >= GRAPH_SETTLE_S:
+                break
+            if now >= end:
+                short = [f"{t} ({m} of {g} matched)" for t, g, m in topics if m < g or (self.require_subscribers
+                                                                                        and m == 0)]
+                if not others:
+                    self.log(f"warning: no other node in the ROS graph after {self.wait_subscribers:g} s")
+                elif short:
+                    self.log(f"warning: after {self.wait_subscribers:g} s still waiting on {', '.join(short)}; "
+                             "playing anyway (messages sent before a match are lost to that subscriber)")
+                break
+            time.sleep(GRAPH_POLL_S)
+        n = sum(m for _, _, m in last[1])
+        self.log(f"waited {time.monotonic() - t0:.2f} s for discovery: {n} subscriber(s) matched on "
+                 f"{sum(1 for _, _, m in last[1] if m)} of {len(last[1])} played topic(s)")
 
     def _bag_start(self) -> int:
         if self.reader.metadata is not None:
@@ -205,17 +244,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock-rate", type=float, default=100.0, help="/clock messages per second (Hz)")
     p.add_argument("--start", type=float, default=0.0, help="skip the first S seconds of the bag")
     p.add_argument("--duration", type=float, default=None, help="play D seconds of the bag (bag time)")
-    p.add_argument("--delay", type=float, default=0.5,
-                   help="seconds to wait after creating the publishers, for discovery (default 0.5)")
-    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                   help="wait up to S seconds until every played topic has a subscriber")
+    p.add_argument("--delay", type=float, default=0.0,
+                   help="seconds to wait after the discovery wait, before the first message (default 0)")
+    p.add_argument("--wait-for-subscribers", type=float, default=WAIT_SUBSCRIBERS_S, metavar="S",
+                   help="before the first message, wait up to S seconds until discovery has settled and every "
+                        f"subscriber in the graph on a played topic is matched (default {WAIT_SUBSCRIBERS_S:g}; "
+                        "0: do not wait)")
+    p.add_argument("--require-subscribers", action="store_true",
+                   help="also wait (up to --wait-for-subscribers) until every played topic has a subscriber, "
+                        "for subscribers that are still starting")
 
 
 def play(args) -> int:
     from gear_dynamics.io.bag import BagReader  # noqa: F401  (import errors surface before rclpy starts)
     player = Player(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, remap=parse_remap(args.remap),
                     clock=args.clock, clock_rate=args.clock_rate, start=args.start, duration=args.duration,
-                    delay=args.delay, wait_subscribers=args.wait_for_subscribers)
+                    delay=args.delay, wait_subscribers=args.wait_for_subscribers,
+                    require_subscribers=args.require_subscribers)
     try:
         stats = player.run()
     except KeyboardInterrupt:

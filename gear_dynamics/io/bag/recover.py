@@ -63,7 +63,7 @@ class RecoverResult:
         return "\n".join(lines)
 
 
-def _bag_files(path: Path) -> tuple[Path, list[Path]]:
+def bag_files(path: Path) -> tuple[Path, list[Path]]:
     if path.is_file() and path.suffix == ".mcap":
         return path.parent, [path]
     if path.is_dir():
@@ -74,13 +74,20 @@ def _bag_files(path: Path) -> tuple[Path, list[Path]]:
     raise BagReadError(f"{path}: no such bag (folder or .mcap file)")
 
 
-def _rewrite(src: Path, scan: FileScan, messages: list, compression: str) -> None:
+def rewrite_file(src: Path, scan: FileScan, messages: list, compression: str, rosbag2_text: str,
+                 library: str = "gear_dynamics bag recover (mcap python)") -> None:
+    """Write ``src`` anew from a scan of it: its schemas, channels, ``messages`` and metadata records.
+
+    Written to a temporary file beside it, fsync'ed, then renamed over ``src``, so an
+    interrupted rewrite leaves the original; ``rosbag2_text`` is the ``rosbag2`` metadata
+    record's ``serialized_metadata``.
+    """
     from mcap.writer import CompressionType, Writer
     tmp = src.with_suffix(".mcap.recover-tmp")
     with open(tmp, "wb") as out:
         w = Writer(out, chunk_size=256 * 1024,
                    compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE)
-        w.start(profile=scan.profile or "ros2", library="gear_dynamics bag recover (mcap python)")
+        w.start(profile=scan.profile or "ros2", library=library)
         schema_ids, channel_ids = {}, {}
         for s in scan.schemas.values():
             schema_ids[s.id] = w.register_schema(s.name, s.encoding, s.data)
@@ -92,7 +99,7 @@ def _rewrite(src: Path, scan: FileScan, messages: list, compression: str) -> Non
         for name, meta in scan.metadata:
             if name != "rosbag2":
                 w.add_metadata(name, meta)
-        w.add_metadata("rosbag2", {"serialized_metadata": scan.rosbag2_text, "ROS_DISTRO": "jazzy"})
+        w.add_metadata("rosbag2", {"serialized_metadata": rosbag2_text, "ROS_DISTRO": "jazzy"})
         w.finish()
         out.flush()
         os.fsync(out.fileno())
@@ -101,7 +108,7 @@ def _rewrite(src: Path, scan: FileScan, messages: list, compression: str) -> Non
 
 def recover_bag(path: str | Path, compression: str | None = None) -> RecoverResult:
     """Recover every file of the bag at ``path`` (a folder, or one .mcap file of it)."""
-    folder, files = _bag_files(Path(path))
+    folder, files = bag_files(Path(path))
     result = RecoverResult(folder)
     topics: dict[str, TopicInfo] = {}
     infos: list[FileInfo] = []
@@ -136,10 +143,9 @@ def recover_bag(path: str | Path, compression: str | None = None) -> RecoverResu
     for f, scan, msgs in pending:
         damaged = scan.damage is not None
         if damaged:
-            comp = compression or _chunk_compression(f)
-            scan.rosbag2_text = text
+            comp = compression or chunk_compression(f)
             try:
-                _rewrite(f, scan, msgs, comp)
+                rewrite_file(f, scan, msgs, comp, text)
             except OSError as err:
                 raise RecoverError(f"{f}: cannot rewrite: {err.strerror or err}") from None
         result.files.append(FileResult(f, len(msgs), damaged, scan.damage))
@@ -150,7 +156,7 @@ def recover_bag(path: str | Path, compression: str | None = None) -> RecoverResu
     return result
 
 
-def _chunk_compression(path: Path) -> str:
+def chunk_compression(path: Path) -> str:
     """The compression of the file's first chunk ('' if none or no chunk)."""
     import struct
     with open(path, "rb") as f:
