@@ -163,7 +163,10 @@ class CanBridge(Node):
         self._bus_lock = threading.Lock()   # send (executor) vs. reopen (reader thread)
         self._running = True
 
-        self.create_timer(self.gate.period / 2, self.on_command_tick)
+        # runs only while a command waits for its slot (blocks arrive 20 ms apart, the slot is 10 ms:
+        # almost never); a timer ticking all the time cost the bridge ~200 executor wake-ups a second
+        self.command_timer = self.create_timer(self.gate.period / 2, self.on_command_tick)
+        self.command_timer.cancel()
         if self.p["send_heartbeat"]:
             self.create_timer(self.db.cycle_time("SuiteHeartbeat"), self.on_heartbeat_tick)
         self.create_timer(0.05, self.on_health_tick)
@@ -306,6 +309,10 @@ class CanBridge(Node):
 
     def on_command_tick(self) -> None:
         self._send_due()
+
+    def _check_command_timeout(self) -> None:
+        """No block for ``command_timeout``: one disabled frame lets the actuator go (checked at the
+        health tick, 20 Hz: the frame goes out within 50 ms of the timeout)."""
         if (not self.timeout_frame_sent and self.last_command_time is not None
                 and time.monotonic() - self.last_command_time > self.p["command_timeout"]):
             self.timeout_frame_sent = True
@@ -315,7 +322,14 @@ class CanBridge(Node):
     def _send_due(self) -> None:
         cmd = self.gate.due(time.monotonic())
         if cmd is None:
+            # a command waiting for its slot: tick until it is sent; nothing waiting: no ticks
+            if self.gate.pending is None:
+                self.command_timer.cancel()
+            elif self.command_timer.is_canceled():
+                self.command_timer.reset()
             return
+        if self.gate.pending is None:
+            self.command_timer.cancel()
         value, unit, enabled, saturated = cmd
         if unit not in (1, 2):
             unit, enabled = 1, False        # an unknown unit cannot be acted on
@@ -332,6 +346,7 @@ class CanBridge(Node):
 
     # -- health --------------------------------------------------------------------------------------
     def on_health_tick(self) -> None:
+        self._check_command_timeout()
         reason = self.monitor.drive_stale(time.time())
         if reason != self._stale_reason:
             if reason is None:

@@ -147,13 +147,16 @@ class RigSimulator(Node):
                                f"{self.profile.duration:g} s, top {top:g} rpm)")
         periods = {n: self.db.cycle_time(n) for n in ("DriveMotorStatus", "BrakeStatus", "DriveHeartbeat",
                                                       "BrakeHeartbeat")}
-        # each message on its own schedule of slots (profile time k * cycle); a 2.5 ms timer sends
-        # whatever is due, a slot the scheduler made late still goes out (the average rate stays the
-        # DBC's), and beyond MAX_LATE_SLOTS late the schedule restarts from now (counted)
+        # each message on its own schedule of slots (profile time k * cycle); a sender thread sleeps
+        # until the next slot and sends whatever is due, a slot the scheduler made late still goes out
+        # (the average rate stays the DBC's), and beyond MAX_LATE_SLOTS late the schedule restarts
+        # from now (counted). A thread, not an executor timer: a 2.5 ms rclpy timer cost ~400
+        # executor wake-ups a second for ~200 frames
         self.periods = periods
         self._next_due = {n: 0.0 for n in periods}
         self.late_slots_skipped = 0
-        self.create_timer(min(periods.values()) / 4, self.on_tick)
+        self._frame_thread = threading.Thread(target=self._frame_loop, name="rig-frames", daemon=True)
+        self._frame_thread.start()
         self.create_timer(1.0, self.on_health)
 
         if p["publish_measured"]:
@@ -222,7 +225,16 @@ class RigSimulator(Node):
                                        f"enabled={out.enabled} saturated={out.saturated}")
 
     # -- status frames -------------------------------------------------------------------------------
+    def _frame_loop(self) -> None:
+        while self._running:
+            wait = min(self._next_due.values()) - (time.monotonic() - self.m0)
+            if wait > 0:
+                time.sleep(min(wait, 0.1))       # bounded: close() is seen within 0.1 s
+                continue
+            self.on_tick()
+
     def on_tick(self) -> None:
+        """Send every status and heartbeat frame whose slot has come."""
         tp = time.monotonic() - self.m0
         due = []
         for name, T in self.periods.items():
@@ -386,6 +398,9 @@ class RigSimulator(Node):
 
     def close(self) -> None:
         self._running = False
+        frames = getattr(self, "_frame_thread", None)
+        if frames is not None:
+            frames.join(1.0)
         thread = getattr(self, "_measured_thread", None)
         if thread is not None:
             thread.join(1.0)                 # it leaves its loop within 0.1 s: the pipe is free
