@@ -63,9 +63,9 @@ def test_second_setup_changes_nothing_and_is_fast(venv_prefix):
                           text=True, env=env, timeout=600)
     elapsed = time.monotonic() - t0
     assert proc.returncode == 0, proc.stderr
-    for step in ('pip', 'msgs', 'package'):
+    for step in ('pip', 'msgs', 'package', 'js'):
         assert f'{step}: up to date' in proc.stderr, (
             f'{step} was redone: its inputs changed since the last tools/setup.sh\n{proc.stderr}')
     assert elapsed < 30, elapsed
     assert {p.name: p.read_text() for p in stamps} == before
-    assert set(before) == {'pip.stamp', 'msgs.stamp', 'pkg.stamp'}
+    assert set(before) == {'pip.stamp', 'msgs.stamp', 'pkg.stamp', 'js.stamp'}
