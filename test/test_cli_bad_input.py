@@ -205,6 +205,9 @@ FLAG_CASES = [
     (["--duration", "1", "--solver", "dopri5", "--rtol", "1e-20"], "--rtol = 1e-20: expected a tolerance >= 1e-14"),
     (["--duration", "1", "--drive", "motor"], "--drive = 'motor': expected NAME=VALUE"),
     (["--duration", "1", "--max-steps", "0"], "--max-steps = 0"),
+    # a step or sample period longer than the run integrated nothing and reported success
+    (["--duration", "1", "--dt", "100"], "--dt = 100.0: expected an RK4 step <= --duration 1"),
+    (["--duration", "1", "--sample-period", "5"], "--sample-period = 5.0: expected a sample period <= --duration 1"),
 ]
 
 
@@ -244,6 +247,14 @@ def test_output_paths_are_checked_before_the_run(tmp_path, flag, make_path, frag
     path = make_path(tmp_path)
     line = refused(cli("simulate", "gear_pair", "--duration", 6.283185307179586, "--quiet", flag, path), fragment)
     assert flag in line and str(path) in line
+
+
+def test_the_same_path_for_output_and_plot_is_refused(tmp_path):
+    """The figure used to replace the samples written a moment before."""
+    path = tmp_path / "run.png"
+    refused(cli("simulate", "gear_pair", "--duration", 6.283185307179586, "--quiet", "--output", path, "--plot", path),
+            f"--plot {path}: cannot write (it is also the --output file")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_outputs_are_written_where_reported_and_atomically(tmp_path):

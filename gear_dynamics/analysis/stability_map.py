@@ -132,10 +132,12 @@ def write_stability_map(path, smap: StabilityMap) -> Path:
                       "period": b.period, "note": d["note"]})
     doc = {"stability_map": {"model": smap.model, "mesh": smap.mesh, "quantity": smap.quantity,
                              "unit": smap.unit, "generated_by": smap.generated_by, "bands": bands}}
+    from gear_dynamics.io.output_paths import atomic_write
     path.parent.mkdir(parents=True, exist_ok=True)
     header = ("# Stability map (format: gear_dynamics/analysis/stability_map.py, docs/analysis.md).\n"
               "# Written by the command in generated_by; rerun it rather than editing bands by hand.\n")
-    path.write_text(header + yaml.safe_dump(doc, sort_keys=False, width=240, default_flow_style=None))
+    with atomic_write(path, "--output") as tmp:
+        tmp.write_text(header + yaml.safe_dump(doc, sort_keys=False, width=240, default_flow_style=None))
     return path
 
 

@@ -16,6 +16,7 @@ import importlib
 import sys
 
 from gear_dynamics.errors import GearDynamicsError, IntegrationDivergedError
+from gear_dynamics.flags import Parser
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 
@@ -37,7 +38,7 @@ COMMANDS = [
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gear-dynamics",
+    p = Parser(prog="gear-dynamics",
                                 description="Nonlinear gear-transmission dynamics for test rigs: "
                                             "engine, ROS 2 suite, bags, analysis.",
                                 epilog="exit codes: 0 ok, 2 bad input, 3 integration diverged")

@@ -39,9 +39,31 @@ def progress_bar(enabled: bool, total: int, desc: str, unit: str = "it"):
 
 
 def output_prefix(text: str) -> Path:
+    """PREFIX as a Path whose folder exists (created when missing; a file in the way is an OutputError)."""
+    from gear_dynamics.errors import OutputError
     prefix = Path(text)
-    prefix.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError("--output", prefix, f"cannot create the folder {prefix.parent}: "
+                                              f"{exc.strerror or exc}") from None
     return prefix
+
+
+def output_files(text: str, suffixes, flag: str = "--output") -> dict[str, Path]:
+    """The files PREFIX.<suffix> a command will write, each checked writable BEFORE the work
+    (``io.output_paths.check_writable``): {suffix: path}. Suffixes starting with '_' are
+    appended to the prefix's name (``_stability.yaml`` -> PREFIX_stability.yaml)."""
+    from gear_dynamics.io.output_paths import check_writable
+    prefix = output_prefix(text)
+    if prefix.name in ("", ".", ".."):
+        from gear_dynamics.errors import OutputError
+        raise OutputError(flag, text, "expected a file name prefix, not a folder")
+    out = {}
+    for suffix in suffixes:
+        path = prefix.with_name(prefix.name + suffix) if suffix.startswith("_") else prefix.with_suffix(suffix)
+        out[suffix] = check_writable(path, flag)
+    return out
 
 
 def emit(args, summary: dict, lines: list[str]) -> None:

@@ -15,7 +15,10 @@ from __future__ import annotations
 
 import sys
 
+from gear_dynamics.flags import finite, non_negative, number
 from gear_dynamics.io.bag.reader import damage_report
+
+SKIPPED_SHOWN = 10        # malformed CAN-log lines listed one by one
 
 
 def _warn_damage(damage) -> None:
@@ -38,6 +41,9 @@ def run_play(args) -> int:
 
 def run_export(args) -> int:
     from gear_dynamics.io.bag.export import export_bag
+    if args.start is not None and args.end is not None and args.end < args.start:
+        from gear_dynamics.errors import ConfigError
+        raise ConfigError("command line", "--end", args.end, f"a time >= --start {args.start:.9g} (unix s)")
     start = int(args.start * 1e9) if args.start is not None else None
     end = int(args.end * 1e9) if args.end is not None else None
     res = export_bag(args.bag, args.topic, args.output, fields=args.fields, fmt=args.format, start_ns=start,
@@ -59,10 +65,15 @@ def run_recover(args) -> int:
 def run_import_can(args) -> int:
     from gear_dynamics.io.bag.import_can import import_can_log
     res = import_can_log(args.log, args.output, dbc=args.dbc, channel=args.channel, frame_id=args.frame_id,
-                         start_time=args.start_time, compression=args.compression)
+                         start_time=args.start_time, compression=args.compression, bad_lines=args.bad_lines)
+    skipped = res["skipped_lines"]
+    for line in sorted(skipped)[:SKIPPED_SHOWN]:
+        print(f"warning: {args.log}:{line}: malformed line skipped ({skipped[line]})", file=sys.stderr)
+    if len(skipped) > SKIPPED_SHOWN:
+        print(f"warning: {args.log}: {len(skipped) - SKIPPED_SHOWN} more malformed lines skipped", file=sys.stderr)
     rejected = ", ".join(f"{k} {v}" for k, v in sorted(res["rejected"].items())) or "none"
     print(f"{res['path']}: {res['frames']} frames on /rig/can/rx, {res['drive_states']} DriveState on /rig/drive "
-          f"(frames rejected by the rig codec: {rejected})")
+          f"(frames rejected by the rig codec: {rejected}; malformed lines skipped: {len(skipped)})")
     return 0
 
 
@@ -74,7 +85,7 @@ def register(subparsers) -> None:
 
     q = sub.add_parser("info", help="topics, types, counts, duration, rates and gaps of a bag")
     q.add_argument("bag", help="bag folder or .mcap file")
-    q.add_argument("--gap-factor", type=float, default=5.0,
+    q.add_argument("--gap-factor", type=number(1.0, 1e6, low_open=True, what="factor"), default=5.0,
                    help="an interval longer than this many median intervals of its topic is a gap (default 5)")
     q.set_defaults(run=run_info)
 
@@ -88,8 +99,8 @@ def register(subparsers) -> None:
     q.add_argument("--fields", nargs="+", help="fields (dotted for nested, e.g. header.stamp.sec); default: all")
     q.add_argument("-o", "--output", required=True, help="output file (.csv or .npz)")
     q.add_argument("--format", choices=("csv", "npz"), help="default: from the output file's suffix")
-    q.add_argument("--start", type=float, help="first log time to export, unix s")
-    q.add_argument("--end", type=float, help="last log time to export, unix s")
+    q.add_argument("--start", type=finite("unix s"), help="first log time to export, unix s")
+    q.add_argument("--end", type=finite("unix s"), help="last log time to export, unix s")
     q.set_defaults(run=run_export)
 
     q = sub.add_parser("recover", help="make a bag whose recorder was killed readable (index, summary, metadata)")
@@ -103,7 +114,10 @@ def register(subparsers) -> None:
     q.add_argument("--channel", default=None, help="CanFrame header.frame_id / DriveState source_id "
                                                    "(default: the log's file name)")
     q.add_argument("--frame-id", default="rig", help="DriveState header.frame_id (default rig)")
-    q.add_argument("--start-time", type=float, default=0.0,
+    q.add_argument("--start-time", type=non_negative("unix s"), default=0.0,
                    help="unix time of a log with relative timestamps (default 0)")
     q.add_argument("--compression", choices=("none", "zstd"), default="none")
+    q.add_argument("--bad-lines", choices=("skip", "refuse"), default="skip",
+                   help="a malformed line of a text log: skip it and report its line number (default), or refuse "
+                        "the import; more than 100 malformed lines are always refused")
     q.set_defaults(run=run_import_can)

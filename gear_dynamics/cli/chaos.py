@@ -20,6 +20,9 @@ import numpy as np
 
 from gear_dynamics.cli._toolkit import emit
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import count, positive
+
+CONTACT_STATES = (-1, 0, 1)        # back side, separated, drive side (MeshStateBlock.contact_state)
 
 
 def register(sub) -> None:
@@ -29,13 +32,14 @@ def register(sub) -> None:
     s.add_argument("input", help="a CSV file, or a bag (folder or .mcap)")
     s.add_argument("--column", default=None, help="CSV: the series column")
     s.add_argument("--time-column", default=None, help="CSV: a time column (uniform sampling)")
-    s.add_argument("--sample-period", type=float, default=None, help="CSV: the sample period (no time column)")
+    s.add_argument("--sample-period", type=positive("time units"), default=None,
+                   help="CSV: the sample period (no time column)")
     s.add_argument("--phase-column", default=None, help="CSV: mesh phase (rad, unwrapped) for the section")
     s.add_argument("--rate-column", default=None, help="CSV: the series' time derivative (sharper section)")
     s.add_argument("--contact-column", default=None, help="CSV: contact states (+1, 0, -1)")
     s.add_argument("--topic", default=None, help="bag: a MeshStateBlock topic, e.g. /gear/state")
     s.add_argument("--mesh", default=None, help="bag: the mesh_name to keep (default: the first seen)")
-    s.add_argument("--stride", type=int, default=None,
+    s.add_argument("--stride", type=count(1, 10**6), default=None,
                    help="samples between the 0-1 test's observations without a mesh phase "
                         "(default: the first 1/e decay of the autocorrelation)")
     s.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
@@ -155,13 +159,15 @@ def run(args) -> int:
                 raise ConfigError(str(path), "--time-column", args.time_column, "uniformly increasing times")
         elif args.sample_period:
             dt = args.sample_period
-            if not dt > 0:
-                raise ConfigError(str(path), "--sample-period", dt, "> 0")
         else:
             raise ConfigError(str(path), "--time-column/--sample-period", None, "one of them")
         get = lambda name, flag: _column(cols, name, path, flag) if name else None  # noqa: E731
         phase, rate = get(args.phase_column, "--phase-column"), get(args.rate_column, "--rate-column")
         contact = get(args.contact_column, "--contact-column")
+        if contact is not None and not np.isin(contact, CONTACT_STATES).all():
+            bad = contact[~np.isin(contact, CONTACT_STATES)][0]
+            raise ConfigError(str(path), "--contact-column", f"{args.contact_column} value {bad:g}",
+                              "contact states -1 (back side), 0 (separated), +1 (drive side)")
         source = f"{path}:{args.column}"
         ind = series_indicators(x, dt, phase, rate, contact, args.stride)
         if phase is not None and contact is not None:

@@ -17,7 +17,9 @@ import csv
 
 import numpy as np
 
-from gear_dynamics.cli._toolkit import add_model_arguments, emit, model_from_args, output_prefix, positive, progress_bar
+from gear_dynamics.cli._toolkit import add_model_arguments, emit, model_from_args, output_files, progress_bar
+from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import SOURCE, count, finite, positive
 
 
 def register(sub) -> None:
@@ -25,14 +27,17 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     add_model_arguments(s)
     s.add_argument("--parameter", required=True, metavar="PATH", help="continuation parameter (path in the model)")
-    s.add_argument("--from", dest="start", type=float, required=True, help="start value")
-    s.add_argument("--to", dest="stop", type=float, required=True, help="end value")
-    s.add_argument("--period-multiple", type=int, default=1, help="n: orbits of period n x the mesh period")
-    s.add_argument("--steps-per-period", type=int, default=128, help="RK4 steps per mesh period")
-    s.add_argument("--settle", type=int, default=300, help="flow-map iterations before the first Newton solve")
-    s.add_argument("--ds", type=float, default=0.05, help="first step in scaled arclength")
-    s.add_argument("--ds-max", type=float, default=0.3)
-    s.add_argument("--max-points", type=int, default=300)
+    s.add_argument("--from", dest="start", type=finite(), required=True, help="start value")
+    s.add_argument("--to", dest="stop", type=finite(), required=True, help="end value")
+    s.add_argument("--period-multiple", type=count(1, 64), default=1, help="n: orbits of period n x the mesh period")
+    s.add_argument("--steps-per-period", type=count(4, 10**5), default=128, help="RK4 steps per mesh period")
+    s.add_argument("--settle", type=count(0, 10**6), default=300,
+                   help="flow-map iterations before the first Newton solve")
+    s.add_argument("--ds", type=positive(what="arclength step"), default=0.05, help="first step in scaled arclength")
+    s.add_argument("--ds-max", type=positive(what="arclength step"), default=0.3,
+                   help="largest step in scaled arclength, >= --ds (default 0.3)")
+    s.add_argument("--max-points", type=count(1, 100_000), default=300,
+                   help="orbits computed at most (default 300)")
     s.add_argument("--mesh", default=None, help="mesh whose DTE range is plotted (default: the first)")
     s.add_argument("--output", default="continuation", metavar="PREFIX", help="PREFIX.npz/.csv/.png")
     s.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
@@ -43,9 +48,11 @@ def register(sub) -> None:
 def run(args) -> int:
     from gear_dynamics.analysis.continuation import continue_branch, plot_branches
     from gear_dynamics.analysis.floquet import ModelFlow
-    for name in ("period_multiple", "steps_per_period", "max_points"):
-        positive("--" + name.replace("_", "-"), getattr(args, name), integer=True)
-    positive("--ds", args.ds)
+    if args.start == args.stop:
+        raise ConfigError(SOURCE, "--to", args.stop, f"a value other than --from {args.start:g}")
+    if args.ds_max < args.ds:
+        raise ConfigError(SOURCE, "--ds-max", args.ds_max, f"a step >= --ds {args.ds:g}")
+    files = output_files(args.output, (".npz", ".csv", ".png"))
     data, source, _ = model_from_args(args)
     flow = ModelFlow(data, source, args.parameter, steps_per_period=args.steps_per_period,
                      period_multiple=args.period_multiple)
@@ -56,26 +63,28 @@ def run(args) -> int:
     if bar:
         bar.close()
     rng = np.array([flow.dte_range(q.x, q.p, args.mesh) for q in br.points])
-    prefix = output_prefix(args.output)
+    from gear_dynamics.io.output_paths import atomic_write
     mu = np.array([q.multipliers for q in br.points])
-    np.savez_compressed(prefix.with_suffix(".npz"), parameter=np.array(args.parameter), p=br.p, x=br.x,
-                        multipliers=mu, stable=br.stable, dte_max=rng[:, 0], dte_min=rng[:, 1],
-                        state_names=np.array(flow.state_names), period_multiple=args.period_multiple)
-    with open(prefix.with_suffix(".csv"), "w", newline="") as fh:
+    with atomic_write(files[".npz"], "--output") as tmp:
+        np.savez_compressed(tmp, parameter=np.array(args.parameter), p=br.p, x=br.x,
+                            multipliers=mu, stable=br.stable, dte_max=rng[:, 0], dte_min=rng[:, 1],
+                            state_names=np.array(flow.state_names), period_multiple=args.period_multiple)
+    with atomic_write(files[".csv"], "--output") as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow([args.parameter, "stable", "max_abs_multiplier", "dte_max", "dte_min", *flow.state_names])
         for q, r in zip(br.points, rng):
             w.writerow([repr(q.p), int(q.stable), repr(float(np.max(np.abs(q.multipliers)))), repr(r[0]),
                         repr(r[1]), *(repr(v) for v in q.x)])
-    plot_branches([br], prefix.with_suffix(".png"), labels=[f"period-{args.period_multiple} branch"],
-                  ylabel="max DTE over the orbit", xlabel=args.parameter, amplitudes=[rng[:, 0]],
-                  title=f"{flow.source.split('/')[-1]}: continuation in {args.parameter}")
+    with atomic_write(files[".png"], "--output") as tmp:
+        plot_branches([br], tmp, labels=[f"period-{args.period_multiple} branch"],
+                      ylabel="max DTE over the orbit", xlabel=args.parameter, amplitudes=[rng[:, 0]],
+                      title=f"{flow.source.split('/')[-1]}: continuation in {args.parameter}")
     bifs = [{"kind": b.kind, "parameter": b.p, "multiplier": [b.multiplier.real, b.multiplier.imag]}
             for b in br.bifurcations]
     summary = {"command": "continuation", "model": source, "parameter": args.parameter, "points": len(br.points),
                "range": [float(br.p.min()), float(br.p.max())], "stable_points": int(br.stable.sum()),
                "bifurcations": bifs, "period": br.period, "period_multiple": args.period_multiple,
-               "files": {k: str(prefix.with_suffix("." + k)) for k in ("npz", "csv", "png")}}
+               "files": {k: str(files["." + k]) for k in ("npz", "csv", "png")}}
     lines = [f"{len(br.points)} orbits from {args.parameter} = {br.p[0]:.6g} to {br.p[-1]:.6g} "
              f"({int(br.stable.sum())} stable)"]
     lines += [f"  {b['kind']} at {b['parameter']:.6g} (multiplier {complex(*b['multiplier']):.4g})" for b in bifs]

@@ -161,6 +161,9 @@ def _output_targets(args, spec):
         for m in spec.meshes:
             path = target if len(spec.meshes) == 1 else target.with_name(f"{target.stem}_{m.name}{target.suffix}")
             plots[m.name] = check_writable(path, "--plot")
+            if output is not None and plots[m.name].resolve() == output.resolve():
+                raise OutputError("--plot", path, "it is also the --output file: give the samples and the "
+                                  "figure different names")
     return output, plots
 
 
@@ -186,6 +189,7 @@ def _simulate(args) -> int:
     for k in drive:
         if k not in names:
             raise ConfigError(SOURCE, "--drive", k, "a drive of the model: " + (", ".join(names) or "(none)"))
+    _check_step_fits(args, duration)
     output, plots = _output_targets(args, spec)
     model = compile_model(spec)
     drive_values = np.array([drive.get(d.name, d.value) for d in spec.drives])
@@ -253,6 +257,14 @@ def _write_outputs(block, model, output, plots) -> None:
             with atomic_write(path, "--plot") as tmp:
                 plot_mesh_response(block, mesh, tmp)
             print(f"  figure written to {path}")
+
+
+def _check_step_fits(args, duration: float) -> None:
+    """A step or sample period given longer than --duration records nothing meaningful: refused."""
+    for flag, value, what in (("--dt", args.dt, "an RK4 step"), ("--sample-period", args.sample_period,
+                                                                  "a sample period")):
+        if value is not None and value > duration:
+            raise ConfigError(SOURCE, flag, value, f"{what} <= --duration {duration:g} (model time units)")
 
 
 def _check_run_size(sim, record: float, transient: float, max_steps: int, shown=None) -> None:

@@ -12,20 +12,26 @@ import math
 
 import numpy as np
 
-from gear_dynamics.cli._toolkit import add_model_arguments, emit, model_from_args, output_prefix, positive, progress_bar
+from gear_dynamics.cli._toolkit import add_model_arguments, emit, model_from_args, output_files, positive, progress_bar
+from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import SOURCE, count, number
+
+MAX_STEPS = 10**9           # RK4 steps of one estimate (each carries the tangent vectors too)
 
 
 def register(sub) -> None:
     s = sub.add_parser("lyapunov", help="Lyapunov exponents of a model (Benettin with renormalisation)",
                        description=__doc__.split("\n\n")[0])
     add_model_arguments(s)
-    s.add_argument("--exponents", type=int, default=1, help="how many of the largest exponents (default 1)")
-    s.add_argument("--steps-per-period", type=int, default=128, help="RK4 steps per mesh period")
-    s.add_argument("--interval-periods", type=int, default=1, help="mesh periods between renormalisations")
-    s.add_argument("--intervals", type=int, default=500, help="renormalisations counted")
-    s.add_argument("--align-intervals", type=int, default=20, help="renormalisations before counting")
-    s.add_argument("--transient-periods", type=int, default=200, help="mesh periods integrated first")
-    s.add_argument("--separation", type=float, default=1e-8, help="d0, relative to each coordinate's spread")
+    s.add_argument("--exponents", type=count(1, 10_000), default=1, help="how many of the largest exponents")
+    s.add_argument("--steps-per-period", type=count(4, 10**6), default=128, help="RK4 steps per mesh period")
+    s.add_argument("--interval-periods", type=count(1, 10**6), default=1,
+                   help="mesh periods between renormalisations")
+    s.add_argument("--intervals", type=count(1, 10**7), default=500, help="renormalisations counted")
+    s.add_argument("--align-intervals", type=count(0, 10**7), default=20, help="renormalisations before counting")
+    s.add_argument("--transient-periods", type=count(0, 10**8), default=200, help="mesh periods integrated first")
+    s.add_argument("--separation", type=number(0.0, 1e-2, low_open=True), default=1e-8,
+                   help="d0, relative to each coordinate's spread, in (0, 0.01] (default 1e-8)")
     s.add_argument("--output", default="lyapunov", metavar="PREFIX", help="PREFIX.npz and PREFIX.png")
     s.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -35,8 +41,13 @@ def register(sub) -> None:
 def run(args) -> int:
     from gear_dynamics.analysis.lyapunov_model import kaplan_yorke_dimension, lyapunov_exponents
     from gear_dynamics.model.timing import mesh_frequency
-    for name in ("exponents", "steps_per_period", "interval_periods", "intervals"):
-        positive("--" + name.replace("_", "-"), getattr(args, name), integer=True)
+    steps = (args.transient_periods + (args.intervals + args.align_intervals) * args.interval_periods) \
+        * args.steps_per_period
+    if steps > MAX_STEPS:
+        raise ConfigError(SOURCE, "--intervals", args.intervals, f"a run of at most {MAX_STEPS:.0e} RK4 steps "
+                          f"(this one: {steps:.3g} from --transient-periods, --intervals, --align-intervals, "
+                          "--interval-periods and --steps-per-period)")
+    files = output_files(args.output, (".npz", ".png"))
     data, source, model = model_from_args(args)
     drives = np.array([d.value for d in model.spec.drives], float)
     w = mesh_frequency(model, model.initial_state(), drives)
@@ -51,16 +62,18 @@ def run(args) -> int:
                              d0=args.separation, progress=(lambda i, n: bar.update(1)) if bar else None)
     if bar:
         bar.close()
-    prefix = output_prefix(args.output)
-    np.savez_compressed(prefix.with_suffix(".npz"), exponents=res.exponents, running=res.running,
-                        interval=res.interval, coordinates=np.array(res.coordinates))
-    _plot(res, prefix.with_suffix(".png"), model.spec.name)
+    from gear_dynamics.io.output_paths import atomic_write
+    with atomic_write(files[".npz"], "--output") as tmp:
+        np.savez_compressed(tmp, exponents=res.exponents, running=res.running,
+                            interval=res.interval, coordinates=np.array(res.coordinates))
+    with atomic_write(files[".png"], "--output") as tmp:
+        _plot(res, tmp, model.spec.name)
     per_period = res.exponents * T
     summary = {"command": "lyapunov", "model": source, "method": res.method, "exponents": res.exponents.tolist(),
                "exponents_per_mesh_period": per_period.tolist(), "mesh_period": T,
                "sum": float(res.exponents.sum()), "kaplan_yorke_dimension": kaplan_yorke_dimension(res.exponents),
                "interval": interval, "intervals": args.intervals, "dt": dt, "separation": args.separation,
-               "files": {"npz": str(prefix.with_suffix(".npz")), "png": str(prefix.with_suffix(".png"))}}
+               "files": {"npz": str(files[".npz"]), "png": str(files[".png"])}}
     lines = [f"{model.spec.name}: {res.method}, {args.intervals} x {interval:.6g} time units, dt {dt:.4g}"]
     lines += [f"  lambda_{i + 1} = {v:+.6g} per time unit ({per_period[i]:+.4g} per mesh period)"
               for i, v in enumerate(res.exponents)]

@@ -16,27 +16,34 @@ import math
 
 import numpy as np
 
-from gear_dynamics.cli._toolkit import emit, output_prefix
+from gear_dynamics.cli._toolkit import emit, output_files
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import SOURCE, count, finite, number, positive
 
 FACTORS = ("g_d", "g_v", "tau_d", "tau_v", "f", "kappa", "zeta")
+# what each list factor must be (a delay is a time >= 0, a damping ratio >= 0, a ripple in [0, 1))
+NON_NEGATIVE = ("tau_d", "tau_v", "zeta", "kappa")
+MAX_CURVES = 1000                 # combinations of the lists (one curve each, one legend entry each)
+MAX_POINTS = 100_000              # points of one curve branch
+MAX_TOTAL_POINTS = 4_000_000      # curves x points (memory of the CSV rows and the figure)
 
 
 def register(sub) -> None:
     s = sub.add_parser("multiscale", help="multiple-scales primary resonance a(sigma) with delayed feedback",
                        description=__doc__.split("\n\n")[0])
     s.add_argument("--zeta", default="0.05", help="mesh damping ratio zeta_1 (list allowed)")
-    s.add_argument("--rho1", type=float, default=1.0, help="linear coefficient of f(x)")
-    s.add_argument("--rho2", type=float, default=0.05, help="cubic coefficient of f(x)")
-    s.add_argument("--f0", type=float, default=0.0, help="static load")
+    s.add_argument("--rho1", type=positive(), default=1.0, help="linear coefficient of f(x)")
+    s.add_argument("--rho2", type=finite(), default=0.05, help="cubic coefficient of f(x)")
+    s.add_argument("--f0", type=finite(), default=0.0, help="static load")
     s.add_argument("--f", default="0.01", help="dynamic load amplitude (list allowed)")
     s.add_argument("--kappa", default="0.0", help="stiffness ripple amplitude (list allowed)")
-    s.add_argument("--cos-alpha", type=float, default=1.0, help="cos(alpha_n)")
+    s.add_argument("--cos-alpha", type=number(0.0, 1.0, low_open=True, what="cosine"), default=1.0,
+                   help="cos(alpha_n), in (0, 1] (default 1)")
     s.add_argument("--g-d", default="0", help="displacement gains (list)")
     s.add_argument("--g-v", default="0", help="velocity gains (list)")
     s.add_argument("--tau-d", default="0", help="displacement delays (list; T/n allowed)")
     s.add_argument("--tau-v", default="0", help="velocity delays (list; T/n allowed)")
-    s.add_argument("--points", type=int, default=400, help="points per curve branch")
+    s.add_argument("--points", type=count(8, MAX_POINTS), default=400, help="points per curve branch")
     s.add_argument("--output", default="multiscale", metavar="PREFIX")
     s.add_argument("--json", action="store_true")
     s.set_defaults(run=run)
@@ -52,20 +59,32 @@ def _list(text: str, name: str, period: float) -> list[float]:
             else:
                 out.append(float(item))
         except ValueError:
-            raise ConfigError("multiscale", "--" + name.replace("_", "-"), text,
+            raise ConfigError(SOURCE, "--" + name.replace("_", "-"), text,
                               "comma-separated numbers (delays also as T/n)") from None
         if not math.isfinite(out[-1]):
-            raise ConfigError("multiscale", "--" + name.replace("_", "-"), text, "finite numbers")
+            raise ConfigError(SOURCE, "--" + name.replace("_", "-"), text, "finite numbers")
+        if name in NON_NEGATIVE and not (out[-1] >= 0 and (name != "kappa" or out[-1] < 1)):
+            raise ConfigError(SOURCE, "--" + name.replace("_", "-"), item,
+                              "a ripple in [0, 1)" if name == "kappa" else "numbers >= 0")
     return out
+
+
+def _check_grid(lists: dict, points: int) -> None:
+    curves = math.prod(len(v) for v in lists.values())
+    shape = " x ".join(str(len(lists[k])) for k in FACTORS if len(lists[k]) > 1)
+    if curves > MAX_CURVES or curves * points > MAX_TOTAL_POINTS:
+        raise ConfigError(SOURCE, "the lists", f"{shape} = {curves} curves of --points {points}",
+                          f"at most {MAX_CURVES} curves and {MAX_TOTAL_POINTS:.0e} points in all: shorten a list "
+                          "or lower --points")
 
 
 def run(args) -> int:
     from gear_dynamics.analysis.multiscale import PrimaryResonance
     base = PrimaryResonance(rho1=args.rho1, rho2=args.rho2, f0=args.f0, cos_alpha=args.cos_alpha)
-    if not (args.rho1 > 0 and args.cos_alpha > 0):
-        raise ConfigError("multiscale", "--rho1/--cos-alpha", (args.rho1, args.cos_alpha), "both > 0")
     period = 2 * math.pi / base.omega0()
     lists = {k: _list(getattr(args, k), k, period) for k in FACTORS}
+    _check_grid(lists, args.points)
+    files = output_files(args.output, (".csv", ".npz", ".png"))
     varied = [k for k in FACTORS if len(lists[k]) > 1]
     curves, rows, peaks = [], [], []
     for combo in itertools.product(*(lists[k] for k in FACTORS)):
@@ -82,18 +101,9 @@ def run(args) -> int:
                       "nu": p.nu(), "backbone": p.backbone(), "omega0": p.omega0(),
                       "unstable_fraction": float(np.mean(~c.stable))})
         rows += [(label, s, a, int(st)) for s, a, st in zip(c.sigma, c.a, c.stable)]
-    prefix = output_prefix(args.output)
-    with open(prefix.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["curve", "sigma", "a", "stable"])
-        w.writerows([(lab, repr(float(s)), repr(float(a)), st) for lab, s, a, st in rows])
-    np.savez_compressed(prefix.with_suffix(".npz"), labels=np.array([c[0] for c in curves]),
-                        **{f"sigma_{i}": c.sigma for i, (_, c) in enumerate(curves)},
-                        **{f"a_{i}": c.a for i, (_, c) in enumerate(curves)},
-                        **{f"stable_{i}": c.stable for i, (_, c) in enumerate(curves)})
-    plot_curves(curves, prefix.with_suffix(".png"))
+    _write(files, curves, rows)
     summary = {"command": "multiscale", "curves": peaks,
-               "files": {k: str(prefix.with_suffix("." + k)) for k in ("csv", "npz", "png")}}
+               "files": {k: str(files["." + k]) for k in ("csv", "npz", "png")}}
     lines = [f"{len(curves)} response curves (w0 = {base.omega0():.6g}, T = {period:.6g})"]
     for pk in peaks:
         if pk["bounded"]:
@@ -103,6 +113,21 @@ def run(args) -> int:
             lines.append(f"  {pk['label']}: no bounded response (mu = {pk['mu']:.4g} <= 0)")
     emit(args, summary, lines)
     return 0
+
+
+def _write(files, curves, rows) -> None:
+    from gear_dynamics.io.output_paths import atomic_write
+    with atomic_write(files[".csv"], "--output") as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["curve", "sigma", "a", "stable"])
+        w.writerows([(lab, repr(float(s)), repr(float(a)), st) for lab, s, a, st in rows])
+    with atomic_write(files[".npz"], "--output") as tmp:
+        np.savez_compressed(tmp, labels=np.array([c[0] for c in curves]),
+                            **{f"sigma_{i}": c.sigma for i, (_, c) in enumerate(curves)},
+                            **{f"a_{i}": c.a for i, (_, c) in enumerate(curves)},
+                            **{f"stable_{i}": c.stable for i, (_, c) in enumerate(curves)})
+    with atomic_write(files[".png"], "--output") as tmp:
+        plot_curves(curves, tmp)
 
 
 def split_by_stability(y, stable):

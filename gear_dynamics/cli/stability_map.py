@@ -18,8 +18,10 @@ import sys
 import numpy as np
 
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import count, positive
 
 RAD_S_PER_RPM = 2 * math.pi / 60
+MAX_SPEEDS = 10_000              # speeds of one map
 
 
 def register(sub) -> None:
@@ -29,11 +31,12 @@ def register(sub) -> None:
     p.add_argument("--mesh", required=True, help="the mesh to classify")
     p.add_argument("--output", required=True, help="the map file to write (YAML)")
     p.add_argument("--drive", default="motor", help="the drive switched to a prescribed speed (default motor)")
-    p.add_argument("--discard", type=float, default=0.1, help="transient integrated and dropped at each speed, s")
-    p.add_argument("--window", type=float, default=0.3, help="recorded window classified at each speed, s")
-    p.add_argument("--steps-per-mesh-period", type=int, default=64,
+    p.add_argument("--discard", type=positive("s"), default=0.1,
+                   help="transient integrated and dropped at each speed, s")
+    p.add_argument("--window", type=positive("s"), default=0.3, help="recorded window classified at each speed, s")
+    p.add_argument("--steps-per-mesh-period", type=count(4, 10**6), default=64,
                    help="RK4 steps per period of the fastest mesh (default 64)")
-    p.add_argument("--max-dt", type=float, default=1e-5,
+    p.add_argument("--max-dt", type=positive("s"), default=1e-5,
                    help="RK4 step cap, s (stiff translational modes need it at low speed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_run)
@@ -47,8 +50,8 @@ def parse_speeds_rpm(text: str) -> np.ndarray:
             raise ValueError
     except (ValueError, IndexError):
         raise ConfigError("--speeds-rpm", "A:B:N", text, "two speeds in rpm and a count, e.g. 1000:12000:45") from None
-    if not (0 < a < b) or n < 2:
-        raise ConfigError("--speeds-rpm", "A:B:N", text, "0 < A < B and N >= 2")
+    if not (0 < a < b < math.inf) or not 2 <= n <= MAX_SPEEDS:
+        raise ConfigError("--speeds-rpm", "A:B:N", text, f"finite 0 < A < B and 2 <= N <= {MAX_SPEEDS}")
     return np.linspace(a, b, n)
 
 
@@ -85,9 +88,9 @@ def _run(args) -> int:
     from gear_dynamics.analysis.window_analysis import VERDICT_STABLE, VERDICT_UNSTABLE
     from gear_dynamics.io.models import load_model_spec
     speeds_rpm = parse_speeds_rpm(args.speeds_rpm)
-    for key in ("discard", "window", "max_dt"):
-        if not getattr(args, key) > 0:
-            raise ConfigError(f"--{key.replace('_', '-')}", key, getattr(args, key), "a duration > 0 in s")
+    from gear_dynamics.cli._toolkit import output_prefix
+    from gear_dynamics.io.output_paths import check_writable
+    check_writable(output_prefix(args.output), "--output")       # its folder is created when missing
     spec = load_model_spec(args.model)
     meshes = [m.name for m in spec.meshes]
     if args.mesh not in meshes:

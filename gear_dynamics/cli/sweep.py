@@ -21,6 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import SOURCE, count, finite, positive
+
+MAX_POINTS = 100_000              # parameter values of one sweep
+MAX_STEPS = 10**10                # RK4 steps of a whole sweep (points x directions x periods x steps)
 
 
 def register(sub) -> None:
@@ -29,23 +33,24 @@ def register(sub) -> None:
     s.add_argument("model", help="a model YAML path or a reference model name")
     s.add_argument("--parameter", required=True, metavar="PATH",
                    help="the parameter's path in the model file, e.g. meshes[0].phase.frequency, drives[motor].value")
-    s.add_argument("--from", dest="start", type=float, help="first value")
-    s.add_argument("--to", dest="stop", type=float, help="last value")
-    s.add_argument("--points", type=int, default=51, help="number of values from --from to --to (default 51)")
+    s.add_argument("--from", dest="start", type=finite(), help="first value")
+    s.add_argument("--to", dest="stop", type=finite(), help="last value")
+    s.add_argument("--points", type=count(1, MAX_POINTS), default=51,
+                   help="number of values from --from to --to (default 51)")
     s.add_argument("--values", default=None, help="explicit comma-separated values instead of --from/--to")
     s.add_argument("--direction", choices=("forward", "backward", "both"), default="both")
     s.add_argument("--independent", action="store_true",
                    help="start every point from the initial conditions (default: carry the state along "
                         "each direction, as an acceleration / deceleration run)")
-    s.add_argument("--transient-periods", type=int, default=300, help="mesh periods dropped per point")
-    s.add_argument("--record-periods", type=int, default=100, help="mesh periods kept per point")
-    s.add_argument("--steps-per-period", type=int, default=64, help="RK4 steps per mesh period")
-    s.add_argument("--max-dt", type=float, default=math.inf,
+    s.add_argument("--transient-periods", type=count(0, 10**7), default=300, help="mesh periods dropped per point")
+    s.add_argument("--record-periods", type=count(1, 10**7), default=100, help="mesh periods kept per point")
+    s.add_argument("--steps-per-period", type=count(4, 10**6), default=64, help="RK4 steps per mesh period")
+    s.add_argument("--max-dt", type=positive("model time units"), default=math.inf,
                    help="RK4 step cap (model time units); more steps per period where T/steps exceeds it")
     s.add_argument("--mesh", default=None, help="mesh to record (default: the first)")
     s.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                    help="fix another model value first (repeatable), e.g. drives[motor].mode=speed")
-    s.add_argument("--workers", type=int, default=2,
+    s.add_argument("--workers", type=count(0, 256), default=2,
                    help="local Dask worker processes (default 2); 0 runs serially in this process")
     s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="use a running Dask scheduler instead of local workers")
@@ -61,31 +66,55 @@ def _values(args) -> tuple:
         try:
             vals = tuple(float(v) for v in args.values.split(",") if v.strip())
         except ValueError:
-            raise ConfigError("--values", "values", args.values, "comma-separated numbers") from None
+            raise ConfigError(SOURCE, "--values", args.values, "comma-separated numbers") from None
+        if len(vals) > MAX_POINTS:
+            raise ConfigError(SOURCE, "--values", f"{len(vals)} values", f"at most {MAX_POINTS} values")
     else:
         if args.start is None or args.stop is None:
-            raise ConfigError("sweep", "--from/--to", (args.start, args.stop), "both given (or --values)")
-        if args.points < 1:
-            raise ConfigError("sweep", "--points", args.points, "an integer >= 1")
+            raise ConfigError(SOURCE, "--from/--to", (args.start, args.stop), "both given (or --values)")
         vals = tuple(float(v) for v in np.linspace(args.start, args.stop, args.points))
     if not vals or not all(math.isfinite(v) for v in vals):
-        raise ConfigError("sweep", "values", vals, "one or more finite numbers")
+        raise ConfigError(SOURCE, "--values", args.values, "one or more finite numbers")
     return tuple(sorted(vals))
+
+
+def _check_size(args, values) -> None:
+    """Refuse, before any worker starts, a sweep of more than MAX_STEPS RK4 steps (at --max-dt's
+    cap the steps per period can only grow, so this is a lower bound)."""
+    runs = len(values) * (2 if args.direction == "both" else 1)
+    steps = runs * (args.transient_periods + args.record_periods) * args.steps_per_period
+    if steps > MAX_STEPS:
+        flag = "--values" if args.values else "--points"
+        raise ConfigError(SOURCE, flag, len(values), f"a sweep of at most {MAX_STEPS:.0e} RK4 steps (this one: "
+                          f"{runs} runs x {args.transient_periods + args.record_periods} periods x "
+                          f"{args.steps_per_period} steps = {steps:.3g}): fewer points, periods or steps")
+
+
+def _write(result, args, source, data, settings, files) -> None:
+    from gear_dynamics.analysis import sweep as sw
+    from gear_dynamics.io.output_paths import atomic_write
+    for suffix, writer in ((".npz", sw.write_npz), (".csv", sw.write_csv)):
+        with atomic_write(files[suffix], "--output") as tmp:
+            writer(result, str(tmp))
+    with atomic_write(files[".png"], "--output") as tmp:
+        sw.plot_bifurcation(result, str(tmp), title=f"{Path(source).stem}: {args.parameter} sweep "
+                            f"({'state carried' if settings.carry_state else 'independent points'})")
 
 
 def run(args) -> int:
     from gear_dynamics.analysis import sweep as sw
     from gear_dynamics.analysis.model_path import model_data, parse_assignment
+    from gear_dynamics.cli._toolkit import output_files
 
+    values = _values(args)
+    _check_size(args, values)
+    checked = output_files(args.output, (".npz", ".csv", ".png", "_stability.yaml"))
     data, source = model_data(args.model)
     overrides = tuple(parse_assignment(item) for item in args.set)
-    settings = sw.SweepSettings(args.parameter, _values(args), args.direction, not args.independent,
+    settings = sw.SweepSettings(args.parameter, values, args.direction, not args.independent,
                                 args.transient_periods, args.record_periods, args.steps_per_period,
                                 args.mesh, 0, overrides, args.max_dt)
-    if args.workers < 0:
-        raise ConfigError("sweep", "--workers", args.workers, "an integer >= 0")
     prefix = Path(args.output)
-    prefix.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     cluster = client = None
     try:
@@ -94,7 +123,7 @@ def run(args) -> int:
             try:
                 client = Client(args.scheduler, timeout=10)
             except (OSError, TimeoutError) as exc:
-                raise ConfigError("sweep", "--scheduler", args.scheduler, f"a reachable Dask scheduler ({exc})") \
+                raise ConfigError(SOURCE, "--scheduler", args.scheduler, f"a reachable Dask scheduler ({exc})") \
                     from None
         elif args.workers > 0:
             from distributed import Client
@@ -109,12 +138,8 @@ def run(args) -> int:
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - t0
-    files = {"npz": str(prefix.with_suffix(".npz")), "csv": str(prefix.with_suffix(".csv")),
-             "png": str(prefix.with_suffix(".png"))}
-    sw.write_npz(result, files["npz"])
-    sw.write_csv(result, files["csv"])
-    sw.plot_bifurcation(result, files["png"], title=f"{Path(source).stem}: {args.parameter} sweep "
-                        f"({'state carried' if settings.carry_state else 'independent points'})")
+    _write(result, args, source, data, settings, checked)
+    files = {"npz": str(checked[".npz"]), "csv": str(checked[".csv"]), "png": str(checked[".png"])}
     model_name = data.get("model", {}).get("name", Path(source).stem)
     generated_by = "gear-dynamics sweep " + " ".join(shlex.quote(a) for a in sys.argv[2:]) \
         if len(sys.argv) > 2 else "gear-dynamics sweep"

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import count, non_negative, number, positive
 
 SIGNALS = {"dte": "dte", "dte_rate": "dte_rate", "mesh_force": "force", "pinion_speed": "pinion_speed",
            "gear_speed": "gear_speed"}
@@ -122,6 +123,7 @@ def run(args) -> int:
     th = Thresholds(**{k: getattr(args, k) for k in ("min_correlation", "max_nrmse", "max_amplitude_error",
                                                        "max_frequency_error", "min_coherence", "max_delay_s",
                                                        "harmonics") if getattr(args, k) is not None})
+    json_target = _check_outputs(args)
     drive, blocks, mesh, reader = read_bag(args.bag, args.drive_topic, args.measured_topic, args.mesh, args.signal)
     for line in damage_report(reader.damage):
         print(f"error: {line}", file=sys.stderr)
@@ -149,11 +151,27 @@ def run(args) -> int:
         print(f"report: {path}")
     if args.json:
         text = json.dumps(res.to_dict(), indent=2)
-        if args.json == "-":
+        if json_target is None:
             print(text)
         else:
-            Path(args.json).write_text(text)
+            from gear_dynamics.io.output_paths import atomic_write
+            with atomic_write(json_target, "--json") as tmp:
+                tmp.write_text(text)
     return 0
+
+
+def _check_outputs(args):
+    """--report (a folder) and --json (a file, '-': stdout) checked before the bag is read or the
+    model run; returns the --json file or None."""
+    from gear_dynamics.io.output_paths import check_folder, check_writable
+    if args.report:
+        check_folder(args.report, "--report")
+    if not args.json or args.json == "-":
+        return None
+    target = check_writable(args.json, "--json")
+    if args.report and target.resolve() == (Path(args.report) / "report.md").resolve():
+        raise ConfigError("command line", "--json", args.json, "a file other than the report --report writes")
+    return target
 
 
 def register(subparsers) -> None:
@@ -168,21 +186,22 @@ def register(subparsers) -> None:
     p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
     p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
     p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
-    p.add_argument("--discard", type=float, default=0.5, help="seconds of start transient left out (default 0.5)")
+    p.add_argument("--discard", type=non_negative("s"), default=0.5,
+                   help="seconds of start transient left out (default 0.5)")
     g = p.add_argument_group("model run (default: the gear_model node's parameters)")
     g.add_argument("--drive-mode", choices=("speed", "torque"))
     g.add_argument("--brake-dof")
-    g.add_argument("--sample-period", type=float)
-    g.add_argument("--block-duration", type=float)
-    g.add_argument("--input-delay", type=float)
-    g.add_argument("--max-step", type=float)
-    g.add_argument("--steps-per-mesh-period", type=int)
+    g.add_argument("--sample-period", type=positive("s", high=1.0))
+    g.add_argument("--block-duration", type=positive("s", high=10.0))
+    g.add_argument("--input-delay", type=non_negative("s", high=10.0))
+    g.add_argument("--max-step", type=positive("s", high=1.0))
+    g.add_argument("--steps-per-mesh-period", type=count(4, 10**5))
     g = p.add_argument_group("thresholds (default: docs/bags.md)")
-    g.add_argument("--min-correlation", type=float)
-    g.add_argument("--max-nrmse", type=float)
-    g.add_argument("--max-amplitude-error", type=float)
-    g.add_argument("--max-frequency-error", type=float)
-    g.add_argument("--min-coherence", type=float)
-    g.add_argument("--max-delay-s", type=float)
-    g.add_argument("--harmonics", type=int)
+    g.add_argument("--min-correlation", type=number(-1.0, 1.0, what="correlation"))
+    g.add_argument("--max-nrmse", type=positive(what="ratio"))
+    g.add_argument("--max-amplitude-error", type=positive(what="ratio"))
+    g.add_argument("--max-frequency-error", type=positive(what="ratio"))
+    g.add_argument("--min-coherence", type=number(0.0, 1.0, what="coherence"))
+    g.add_argument("--max-delay-s", type=non_negative("s", high=10.0))
+    g.add_argument("--harmonics", type=count(1, 100))
     p.set_defaults(run=run)

@@ -52,6 +52,25 @@ def check_writable(path: str | os.PathLike, flag: str) -> Path:
     return target
 
 
+def check_folder(path: str | os.PathLike, flag: str) -> Path:
+    """``path`` as the folder a command will create or fill (a report, a run folder, a bag), or
+    OutputError naming ``flag``: it must be a directory or not exist yet, and its nearest existing
+    ancestor must be a writable directory (nothing is created here)."""
+    target = Path(path)
+    if str(path) == "":
+        raise OutputError(flag, path, "expected a folder name")
+    if target.exists() and not target.is_dir():
+        raise OutputError(flag, target, "it exists and is not a folder")
+    ancestor = target
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(flag, target, f"{ancestor} is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(flag, target, f"{ancestor} is not writable")
+    return target
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, flag: str = "output") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.

@@ -34,6 +34,23 @@ def parse_remap(items) -> dict:
     return out
 
 
+def _check_topics(path, infos: dict, wanted, remap: dict) -> None:
+    """--topics and --remap name topics of the bag, and no two played topics go out under one name."""
+    from gear_dynamics.errors import ConfigError
+    have = ", ".join(sorted(infos)) or "none"
+    for flag, names in (("--topics", sorted(wanted or ())), ("--remap", sorted(remap))):
+        unknown = [n for n in names if n not in infos]
+        if unknown:
+            raise ConfigError(str(path), flag, ", ".join(unknown), f"topics of the bag ({have})")
+    outputs: dict = {}
+    for name in sorted(wanted or infos):
+        outputs.setdefault(remap.get(name, name), []).append(name)
+    clash = next(((out, names) for out, names in outputs.items() if len(names) > 1), None)
+    if clash:
+        raise ConfigError(str(path), "--remap", f"{' and '.join(clash[1])} -> {clash[0]}",
+                          "each played topic published under its own name")
+
+
 @dataclass
 class PlayStats:
     published: dict = field(default_factory=dict)     # output topic -> count
@@ -74,10 +91,7 @@ class Player:
         self.stats = PlayStats()
         infos = self.reader.topics()
         wanted = set(topics) if topics else None
-        if wanted:
-            unknown = sorted(wanted - set(infos))
-            if unknown:
-                self.log(f"warning: {self.reader.path}: no topic {', '.join(unknown)} in the bag")
+        _check_topics(self.reader.path, infos, wanted, self.remap)
         self.topics = {n: t for n, t in infos.items() if wanted is None or n in wanted}
         self.node_name = node_name
         self.context = context
@@ -197,22 +211,25 @@ class Player:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="bag folder (metadata.yaml + .mcap files) or one .mcap file")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2 = twice as fast)")
+    from gear_dynamics.flags import non_negative, number, positive
+    p.add_argument("--rate", type=number(0.01, 1000.0, what="speed factor"), default=1.0,
+                   help="playback speed factor (2 = twice as fast)")
     p.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish topic FROM as TO")
     p.add_argument("--clock", action="store_true", help="publish /clock with the bag time")
-    p.add_argument("--clock-rate", type=float, default=100.0, help="/clock messages per second (Hz)")
-    p.add_argument("--start", type=float, default=0.0, help="skip the first S seconds of the bag")
-    p.add_argument("--duration", type=float, default=None, help="play D seconds of the bag (bag time)")
-    p.add_argument("--delay", type=float, default=0.5,
+    p.add_argument("--clock-rate", type=positive("Hz", high=1e4), default=100.0, help="/clock messages per second (Hz)")
+    p.add_argument("--start", type=non_negative("s"), default=0.0, help="skip the first S seconds of the bag")
+    p.add_argument("--duration", type=positive("s"), default=None, help="play D seconds of the bag (bag time)")
+    p.add_argument("--delay", type=non_negative("s", high=60.0), default=0.5,
                    help="seconds to wait after creating the publishers, for discovery (default 0.5)")
-    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+    p.add_argument("--wait-for-subscribers", type=non_negative("s", high=3600.0), default=0.0, metavar="S",
                    help="wait up to S seconds until every played topic has a subscriber")
 
 
 def play(args) -> int:
-    from gear_dynamics.io.bag import BagReader  # noqa: F401  (import errors surface before rclpy starts)
+    from gear_dynamics.io.bag import BagReader  # (import errors surface before rclpy starts)
+    BagReader(args.bag).check_readable()
     player = Player(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, remap=parse_remap(args.remap),
                     clock=args.clock, clock_rate=args.clock_rate, start=args.start, duration=args.duration,
                     delay=args.delay, wait_subscribers=args.wait_for_subscribers)
@@ -232,7 +249,8 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--ros-args" in argv:           # ros2 run/launch append ROS arguments: not ours
         argv = argv[:argv.index("--ros-args")]
-    p = argparse.ArgumentParser(prog="player", description=__doc__.splitlines()[0])
+    from gear_dynamics.flags import Parser
+    p = Parser(prog="player", description=__doc__.splitlines()[0])
     add_arguments(p)
     args = p.parse_args(argv)
     try:

@@ -102,11 +102,14 @@ def _rows(reader: BagReader, topic: str, cls, fields, start_ns, end_ns):
 
 def export_bag(path, topic: str, out, fields=None, fmt: str | None = None, start_ns=None, end_ns=None) -> dict:
     """Write the topic's chosen fields to ``out`` (.csv or .npz); returns {rows, columns, damage, path}."""
-    reader = BagReader(path)
+    from gear_dynamics.io.output_paths import atomic_write, check_writable
     out = Path(out)
     fmt = fmt or out.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise ExportError(f"{out}: format {fmt!r}: expected one of {', '.join(FORMATS)} (or a .csv/.npz name)")
+    check_writable(out, "--output")
+    reader = BagReader(path)
+    reader.check_readable()
     topics = reader.topics()
     if topic not in topics:
         raise ExportError(f"{reader.path}: no topic {topic}; topics: {', '.join(sorted(topics)) or 'none'}")
@@ -114,6 +117,13 @@ def export_bag(path, topic: str, out, fields=None, fmt: str | None = None, start
     if cls is None:
         raise ExportError(f"{reader.path}: {topic} has type {topics[topic].type}, which is not installed here")
     columns, rows = _rows(reader, topic, cls, fields, start_ns, end_ns)
+    with atomic_write(out, "--output") as tmp:     # an interrupted export leaves no partial file
+        _write(tmp, fmt, columns, rows)
+    return {"rows": len(rows), "columns": columns, "damage": reader.damage, "path": out,
+            "unknown": reader.unknown_types_warning()}
+
+
+def _write(out: Path, fmt: str, columns, rows) -> None:
     if fmt == "csv":
         with open(out, "w", newline="") as f:
             w = csv.writer(f)
@@ -132,9 +142,8 @@ def export_bag(path, topic: str, out, fields=None, fmt: str | None = None, start
                 arrays[c] = a
             else:
                 arrays[c] = np.asarray(vals)
-        np.savez(out, **arrays)
-    return {"rows": len(rows), "columns": columns, "damage": reader.damage, "path": out,
-            "unknown": reader.unknown_types_warning()}
+        with open(out, "wb") as fh:           # a file object: numpy would append ".npz" to another suffix
+            np.savez(fh, **arrays)
 
 
 def _csv_value(v):

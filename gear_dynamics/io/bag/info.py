@@ -56,6 +56,7 @@ class BagInfo:
 
 def bag_info(path, gap_factor: float = GAP_FACTOR) -> BagInfo:
     reader = BagReader(path)
+    reader.check_readable()
     declared = reader.topics() if reader.metadata is not None else {}
     times: dict[str, list] = {}
     types: dict[str, str] = {}

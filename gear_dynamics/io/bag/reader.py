@@ -282,9 +282,30 @@ def scan_file(path: str | Path, scan: FileScan | None = None, strict: bool = Fal
                 yield m
             offset += 9 + length
             if scan.has_footer:
+                scan.damage = _trailing_magic_damage(path, f.read(len(MAGIC) + 1), offset, size, count)
                 break
     if scan.damage is not None and strict:
         raise scan.damage
+
+
+def _trailing_magic_damage(path, tail: bytes, offset: int, size: int, count: int) -> CorruptBagError | None:
+    """After the footer a file holds exactly the closing magic; a byte short (or more) is damage."""
+    if tail == MAGIC and offset + len(MAGIC) == size:
+        return None
+    left = f"{size - offset} bytes" if tail != MAGIC else f"{size - offset} bytes, the magic and more"
+    return CorruptBagError(path, offset, f"after the footer: {left} instead of the {len(MAGIC)}-byte closing "
+                           "MCAP magic (the file was cut or appended to)", count)
+
+
+def unreadable_damage(path: str | Path) -> CorruptBagError | None:
+    """The damage of a file from which not one record can be used (not MCAP, cut inside the magic or its
+    first records), else None. Reads only up to the first message."""
+    scan = FileScan(Path(path))
+    for _ in scan_file(path, scan):
+        return None
+    if scan.damage is not None and not (scan.schemas or scan.channels or scan.metadata):
+        return scan.damage
+    return None
 
 
 # -- decoding ---------------------------------------------------------------------------------------
@@ -353,6 +374,14 @@ class BagReader:
         else:
             raise BagReadError(f"{self.path}: no such bag (folder or .mcap file)")
         self.scans: list[FileScan] = []
+
+    def check_readable(self) -> None:
+        """BagReadError when no file of the bag holds one usable record (random bytes, a file cut to a
+        few bytes, a text file named .mcap): such a bag is bad input, not a damaged bag to read up to
+        the damage."""
+        damage = [unreadable_damage(p) for p in self.files]
+        if all(d is not None for d in damage):
+            raise BagReadError(f"{self.path}: nothing readable in the bag: " + "; ".join(str(d) for d in damage))
 
     def topics(self) -> dict[str, TopicInfo]:
         """Topics by name: from metadata.yaml when there is one, else from the files' channels."""

@@ -1,0 +1,163 @@
+"""Bad input to ``gear-dynamics bag info|export|play|recover`` and ``validate-bag``: files with nothing
+readable, a file missing its last byte, unwritable outputs, topics not in the bag, absurd rates.
+
+A damaged bag with something readable is still read up to the damage (test_bag_damage.py); a file
+from which not one record can be used is bad input: exit 2 and one line, not 'exit 0, 0 messages'."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from bad_input import REPO, cli, refused, refused_in_process, run_main
+
+SAMPLE = REPO / "bags" / "sample_run"
+SAMPLE_FILE = SAMPLE / "sample_run_0.mcap"
+
+
+def _unreadable(tmp_path, kind):
+    path = tmp_path / f"{kind}.mcap"
+    data = SAMPLE_FILE.read_bytes()
+    if kind == "random":
+        import numpy as np
+        path.write_bytes(np.random.default_rng(3).bytes(5000))
+    elif kind == "readme":
+        shutil.copy(REPO / "README.md", path)
+    else:                          # cut to 0, 8 (the magic alone) or 20 bytes (inside the header record)
+        path.write_bytes(data[:int(kind[3:])])
+    return path
+
+
+UNREADABLE = ["random", "readme", "cut0", "cut8", "cut20"]
+
+
+@pytest.mark.parametrize("kind", UNREADABLE)
+@pytest.mark.parametrize("command", ["info", "export"])
+def test_a_bag_with_nothing_readable_is_refused(tmp_path, capsys, kind, command):
+    """These exited 0 (info printed an empty bag, export wrote an empty CSV)."""
+    path = _unreadable(tmp_path, kind)
+    extra = ["--topic", "/rig/drive", "-o", tmp_path / "out.csv"] if command == "export" else []
+    refused_in_process(["bag", command, path, *extra], capsys, f"error: {path}: nothing readable in the bag")
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_play_refuses_a_bag_with_nothing_readable_before_starting_ros(tmp_path):
+    path = _unreadable(tmp_path, "random")
+    refused(cli("bag", "play", path, "--delay", "0"), f"error: {path}: nothing readable in the bag",
+            "not an MCAP file")
+
+
+def test_a_file_missing_its_last_byte_is_damaged_and_recovered(tmp_path, capsys):
+    """The footer is complete but the closing magic is one byte short: `bag recover` called it intact."""
+    from gear_dynamics.io.bag import BagReader
+    folder = tmp_path / "cut"
+    folder.mkdir()
+    data = SAMPLE_FILE.read_bytes()
+    (folder / "cut_0.mcap").write_bytes(data[:-1])
+    reader = BagReader(folder / "cut_0.mcap")
+    n = sum(1 for _ in reader.messages())
+    assert len(reader.damage) == 1 and "closing MCAP magic" in str(reader.damage[0])
+    code, out, err, _ = run_main(["bag", "recover", folder], capsys)
+    assert code == 0, err
+    assert "rewritten with index and summary" in out and "intact" not in out
+    assert (folder / "cut_0.mcap").read_bytes()[-8:] == b"\x89MCAP0\r\n"
+    again = BagReader(folder)
+    assert sum(1 for _ in again.messages()) == n == sum(1 for _ in BagReader(SAMPLE).messages())
+    assert again.damage == []
+
+
+# ----------------------------------------------------------------------------- export
+
+def test_export_checks_its_output_before_reading_the_bag(tmp_path, capsys):
+    """A missing folder was a FileNotFoundError traceback after every message had been read."""
+    refused_in_process(["bag", "export", SAMPLE, "--topic", "/rig/drive", "-o", tmp_path / "no" / "x.csv"], capsys,
+                       f"--output {tmp_path / 'no' / 'x.csv'}: cannot write", "does not exist")
+    refused_in_process(["bag", "export", SAMPLE, "--topic", "/rig/drive", "-o", tmp_path / "x.csv", "--start",
+                        "nan"], capsys, "--start = nan: expected a finite number (unix s)")
+    refused_in_process(["bag", "export", SAMPLE, "--topic", "/rig/drive", "-o", tmp_path / "x.csv", "--start",
+                        "2", "--end", "1"], capsys, "--end = 1.0: expected a time >= --start 2")
+
+
+def test_an_interrupted_export_leaves_no_partial_file(tmp_path, monkeypatch):
+    """A failure while writing (here: the 10th value) leaves neither a partial CSV nor a temporary file."""
+    from gear_dynamics.io.bag import export
+    calls = {"n": 0}
+    real = export._csv_value
+
+    def failing(v):
+        calls["n"] += 1
+        if calls["n"] == 10:
+            raise KeyboardInterrupt
+        return real(v)
+    monkeypatch.setattr(export, "_csv_value", failing)
+    with pytest.raises(KeyboardInterrupt):
+        export.export_bag(SAMPLE, "/rig/drive", tmp_path / "drive.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_to_npz_under_another_name_writes_that_file(tmp_path, capsys):
+    code, out, err, _ = run_main(["bag", "export", SAMPLE, "--topic", "/rig/drive", "-o", tmp_path / "drive.data",
+                                  "--format", "npz"], capsys)
+    assert code == 0, err
+    assert [p.name for p in tmp_path.iterdir()] == ["drive.data"]      # numpy alone would add '.npz'
+
+
+# ----------------------------------------------------------------------------- info, play flags
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["info", SAMPLE, "--gap-factor", "nan"], "--gap-factor = nan"),
+    (["info", SAMPLE, "--gap-factor", "0"], "--gap-factor = 0: expected a finite factor in (1, 1e+06]"),
+    (["play", SAMPLE, "--rate", "1e-9"], "--rate = 1e-9: expected a finite speed factor in [0.01, 1000]"),
+    (["play", SAMPLE, "--rate", "nan"], "--rate = nan"),
+    (["play", SAMPLE, "--delay", "-1"], "--delay = -1: expected a finite number in [0, 60] (s)"),
+    (["play", SAMPLE, "--delay", "1e9"], "--delay = 1e9"),
+    (["play", SAMPLE, "--clock-rate", "0"], "--clock-rate = 0: expected a finite number in (0, 10000] (Hz)"),
+    (["play", SAMPLE, "--wait-for-subscribers", "inf"], "--wait-for-subscribers = inf"),
+    (["play", SAMPLE, "--duration", "0"], "--duration = 0: expected a finite number > 0 (s)"),
+    (["play", SAMPLE, "--start", "-2"], "--start = -2"),
+])
+def test_bag_flags_are_refused_naming_the_flag(flags, fragment, capsys):
+    """A rate of 1e-9 or a delay of 1e9 s hung without a word; --clock-rate 0 silently meant 100 Hz."""
+    refused_in_process(["bag", *flags], capsys, "error: command line: ", fragment)
+
+
+def test_play_refuses_a_topic_not_in_the_bag():
+    """This was a warning and then nothing played (exit 0)."""
+    refused(cli("bag", "play", SAMPLE, "--topics", "/rig/drive", "/nope", "--delay", "0"),
+            f"error: {SAMPLE}: --topics = '/nope': expected topics of the bag (/diagnostics, ")
+
+
+def test_play_refuses_two_topics_remapped_onto_one():
+    refused(cli("bag", "play", SAMPLE, "--remap", "/rig/drive:=/x", "/rig/measured:=/x", "--delay", "0"),
+            "--remap = '/rig/drive and /rig/measured -> /x'", "each played topic published under its own name")
+    refused(cli("bag", "play", SAMPLE, "--remap", "/rig/drive:=/rig/measured", "--delay", "0"),
+            "--remap = '/rig/drive and /rig/measured -> /rig/measured'")
+
+
+# ----------------------------------------------------------------------------- validate-bag
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--discard", "-1"], "--discard = -1: expected a finite number >= 0 (s)"),
+    (["--min-coherence", "2"], "--min-coherence = 2: expected a finite coherence in [0, 1]"),
+    (["--min-correlation", "nan"], "--min-correlation = nan"),
+    (["--harmonics", "0"], "--harmonics = 0: expected an integer in [1, 100]"),
+    (["--sample-period", "0"], "--sample-period = 0"),
+    (["--block-duration", "inf"], "--block-duration = inf"),
+    (["--max-delay-s", "-0.1"], "--max-delay-s = -0.1"),
+    (["--steps-per-mesh-period", "2"], "--steps-per-mesh-period = 2"),
+])
+def test_validate_bag_flags_are_refused_naming_the_flag(flags, fragment, capsys):
+    refused_in_process(["validate-bag", SAMPLE, "--model", "amt_two_speed", *flags], capsys,
+                       "error: command line: ", fragment)
+
+
+@pytest.mark.parametrize("flag, make, fragment", [
+    ("--json", lambda d: d / "no" / "v.json", "does not exist"),
+    ("--json", lambda d: d, "it is a directory"),
+    ("--report", lambda d: d / "file", "it exists and is not a folder"),
+    ("--report", lambda d: d / "file" / "rep", "is not a directory"),
+])
+def test_validate_bag_outputs_are_checked_before_the_model_runs(tmp_path, capsys, flag, make, fragment):
+    """These were tracebacks after the bag had been read and the model run (tens of seconds)."""
+    (tmp_path / "file").write_text("x")
+    refused_in_process(["validate-bag", SAMPLE, "--model", "amt_two_speed", flag, make(tmp_path)], capsys,
+                       f"{flag} ", fragment)

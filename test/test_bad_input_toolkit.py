@@ -1,0 +1,115 @@
+"""Bad flags to the analysis-toolkit commands (sweep, lyapunov, continuation, multiscale, chaos,
+stability-map): each is refused where it is parsed (gear_dynamics/flags.py) or, for sizes made of
+several flags, before any model is loaded or worker started, in one line naming the flag.
+
+Every case here used to be accepted with a meaningless value, to crash, or to start a run that
+could not finish (noted per case)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from bad_input import cli, refused, refused_in_process
+
+SWEEP = ["sweep", "gear_pair", "--parameter", "meshes[0].phase.frequency", "--from", "0.5", "--to", "1.5",
+         "--workers", "0", "--quiet"]
+LYAP = ["lyapunov", "gear_pair", "--quiet", "--intervals", "2", "--align-intervals", "0", "--transient-periods", "0"]
+CONT = ["continuation", "gear_pair", "--parameter", "meshes[0].phase.frequency", "--from", "1.2", "--to", "0.6",
+        "--quiet"]
+SMAP = ["stability-map", "amt_two_speed", "--speeds-rpm", "2700:6000:2", "--mesh", "first", "--quiet"]
+
+CASES = [
+    # sweep: a zero step count divides by zero, negative periods and NaN bounds were passed on
+    (SWEEP + ["--steps-per-period", "0"], "--steps-per-period = 0: expected an integer in [4, 1000000]"),
+    (SWEEP + ["--record-periods", "0"], "--record-periods = 0: expected an integer in [1, 10000000]"),
+    (SWEEP + ["--transient-periods", "-5"], "--transient-periods = -5: expected an integer in [0, 10000000]"),
+    (SWEEP + ["--max-dt", "0"], "--max-dt = 0: expected a finite number > 0 (model time units)"),
+    (SWEEP + ["--max-dt", "nan"], "--max-dt = nan"),
+    (SWEEP[:4] + ["--from", "nan", "--to", "1.5"], "--from = nan: expected a finite number"),
+    (SWEEP + ["--workers", "-1"], "--workers = -1"),
+    # sizes: 1e9 points was an 'invalid int value', 10^8 an attempt to allocate and run them all
+    (SWEEP + ["--points", "1e9"], "--points = 1e9: expected an integer in [1, 100000]"),
+    (SWEEP + ["--points", "100000000"], "--points = 100000000: expected an integer in [1, 100000]"),
+    (SWEEP + ["--points", "20000", "--steps-per-period", "10000"],
+     "--points = 20000: expected a sweep of at most 1e+10 RK4 steps (this one: 40000 runs x 400 periods"),
+    # lyapunov: d0 of 0 or NaN gives NaN exponents, negative counts were used as given
+    (LYAP + ["--separation", "0"], "--separation = 0: expected a finite number in (0, 0.01]"),
+    (LYAP + ["--separation", "nan"], "--separation = nan"),
+    (LYAP + ["--separation", "5"], "--separation = 5"),
+    (LYAP + ["--align-intervals", "-1"], "--align-intervals = -1: expected an integer in [0, 10000000]"),
+    (LYAP + ["--transient-periods", "-3"], "--transient-periods = -3"),
+    (LYAP[:2] + ["--intervals", "5000000", "--steps-per-period", "1000"],
+     "--intervals = 5000000: expected a run of at most 1e+09 RK4 steps"),
+    # continuation: a zero or smaller --ds-max than --ds, a negative settle, a range of one point
+    (CONT + ["--ds-max", "0"], "--ds-max = 0: expected a finite arclength step > 0"),
+    (CONT + ["--ds", "0.05", "--ds-max", "0.01"], "--ds-max = 0.01: expected a step >= --ds 0.05"),
+    (CONT + ["--settle", "-1"], "--settle = -1"),
+    (CONT[:4] + ["--from", "inf", "--to", "0.6"], "--from = inf: expected a finite number"),
+    (CONT[:4] + ["--from", "1", "--to", "1"], "--to = 1.0: expected a value other than --from 1"),
+    # multiscale: cos(alpha) 2, negative delays and damping, a ripple >= 1 were used; huge grids ran out of memory
+    (["multiscale", "--cos-alpha", "2"], "--cos-alpha = 2: expected a finite cosine in (0, 1]"),
+    (["multiscale", "--points", "0"], "--points = 0: expected an integer in [8, 100000]"),
+    (["multiscale", "--points", "1000000000"], "--points = 1000000000"),
+    (["multiscale", "--tau-d", "0,-1"], "--tau-d = '-1': expected numbers >= 0"),
+    (["multiscale", "--zeta", "-0.1"], "--zeta = '-0.1': expected numbers >= 0"),
+    (["multiscale", "--kappa", "1.5"], "--kappa = '1.5': expected a ripple in [0, 1)"),
+    (["multiscale", "--rho1", "inf"], "--rho1 = inf"),
+    (["multiscale", "--g-d", ",".join(map(str, range(60))), "--g-v", ",".join(map(str, range(60))),
+      "--f", ",".join(str(0.001 * (i + 1)) for i in range(29))],
+     "the lists = '60 x 60 x 29 = 104400 curves of --points 400': expected at most 1000 curves"),
+    # chaos: --stride 0 silently meant the default, a negative stride reversed the series
+    (["chaos", "x.csv", "--column", "x", "--stride", "0"], "--stride = 0: expected an integer in [1, 1000000]"),
+    (["chaos", "x.csv", "--column", "x", "--stride", "-3"], "--stride = -3"),
+    (["chaos", "x.csv", "--column", "x", "--sample-period", "inf"], "--sample-period = inf: expected a finite"),
+    # stability-map: an infinite transient or window never ended; a zero step count divided by zero
+    (SMAP + ["--output", "m.yaml", "--discard", "inf"], "--discard = inf: expected a finite number > 0 (s)"),
+    (SMAP + ["--output", "m.yaml", "--window", "inf"], "--window = inf"),
+    (SMAP + ["--output", "m.yaml", "--max-dt", "inf"], "--max-dt = inf"),
+    (SMAP + ["--output", "m.yaml", "--steps-per-mesh-period", "0"], "--steps-per-mesh-period = 0"),
+    (SMAP[:2] + ["--speeds-rpm", "1000:inf:3", "--mesh", "first", "--output", "m.yaml"],
+     "A:B:N = '1000:inf:3': expected finite 0 < A < B"),
+    (SMAP[:2] + ["--speeds-rpm", "1000:2000:100000000", "--mesh", "first", "--output", "m.yaml"],
+     "A:B:N = '1000:2000:100000000': expected finite 0 < A < B and 2 <= N <= 10000"),
+]
+
+
+@pytest.mark.parametrize("argv, fragment", CASES, ids=[f"{c[0][0]}:{' '.join(c[0][-2:])}" for c in CASES])
+def test_toolkit_flags_are_refused_naming_the_flag(argv, fragment, capsys):
+    source = "error: --speeds-rpm: " if "--speeds-rpm" in fragment or "A:B:N" in fragment else "error: command line: "
+    refused_in_process(argv, capsys, source, fragment)
+
+
+def test_a_refusal_is_one_line_from_the_command_as_a_user_runs_it():
+    """The same refusal through the console entry point: no argparse usage block, no traceback."""
+    refused(cli(*SWEEP, "--steps-per-period", "0"), "error: command line: --steps-per-period = 0")
+
+
+# ----------------------------------------------------------------------------- outputs, checked before the work
+
+@pytest.mark.parametrize("argv", [
+    ["lyapunov", "gear_pair", "--intervals", "2", "--align-intervals", "0", "--transient-periods", "0", "--quiet"],
+    ["multiscale"],
+    SWEEP,
+    CONT,
+], ids=["lyapunov", "multiscale", "sweep", "continuation"])
+def test_an_output_prefix_under_a_file_is_refused_before_the_work(argv, tmp_path, capsys):
+    """It used to be a FileExistsError/NotADirectoryError traceback (after the run, for lyapunov)."""
+    (tmp_path / "file").write_text("not a folder")
+    refused_in_process(argv + ["--output", tmp_path / "file" / "out"], capsys, "--output", "file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_an_unwritable_stability_map_is_refused_before_the_speeds_run(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    refused_in_process(SMAP + ["--output", tmp_path / "file" / "map.yaml"], capsys, "--output", "file")
+    refused_in_process(SMAP + ["--output", tmp_path], capsys, "--output", "it is a directory")
+
+
+def test_contact_states_outside_minus_one_zero_one_are_refused(tmp_path, capsys):
+    """A contact column holding 5 used to be classified as a regime."""
+    t = np.arange(400) * 0.01
+    rows = ["time,x,phase,contact"] + [f"{a},{np.sin(3 * a)},{2 * np.pi * a},{5 if i == 17 else 1}"
+                                       for i, a in enumerate(t)]
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    refused_in_process(["chaos", tmp_path / "s.csv", "--column", "x", "--time-column", "time", "--phase-column",
+                        "phase", "--contact-column", "contact"], capsys,
+                       "--contact-column = 'contact value 5'", "contact states -1 (back side), 0 (separated)")
