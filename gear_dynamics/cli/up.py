@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from gear_dynamics.errors import ConfigError
+from gear_dynamics.flags import non_negative, positive
 
 
 def register(sub) -> None:
@@ -19,14 +20,15 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
                        epilog="profiles: " + ", ".join(available_profiles())
                        + "; exit codes: 0 every node ran and stopped cleanly, 1 a node died or did not stop "
-                         "cleanly, 2 bad input")
+                         "cleanly or a timed service call failed, 2 bad input (the profile is checked completely "
+                         "before the first node starts)")
     p.add_argument("--profile", default="demo", help="launch profile name (config/profiles/) or YAML path "
                    "(default: demo)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
+    p.add_argument("--duration", type=non_negative("s"), default=None, metavar="S",
                    help="run time in s after every node is up (default: the profile's; 0: until Ctrl-C)")
     p.add_argument("--run-dir", default=None, metavar="DIR",
                    help="folder for this run's logs and bag (default: bags/<profile>_<UTC time>)")
-    p.add_argument("--grace", type=float, default=10.0, metavar="S",
+    p.add_argument("--grace", type=positive("s", high=600.0), default=10.0, metavar="S",
                    help="time each node gets after SIGINT (then SIGTERM, then SIGKILL); default 10 s")
     p.add_argument("--report", action="store_true",
                    help="after the run, write the run report of the recorded bag (needs a recorder in the profile)")
@@ -44,6 +46,8 @@ def run(args) -> int:
         raise ConfigError("--grace", "grace", args.grace, "a time > 0 s")
     stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
     run_dir = Path(args.run_dir or Path("bags") / f"{profile.name}_{stamp}")
+    from gear_dynamics.io.output_paths import check_folder
+    check_folder(run_dir, "--run-dir")
     if run_dir.exists() and any(run_dir.iterdir()):
         raise ConfigError("--run-dir", "run_dir", str(run_dir), "a folder that does not exist yet or is empty")
     run_dir.mkdir(parents=True, exist_ok=True)

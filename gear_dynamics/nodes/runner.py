@@ -50,6 +50,32 @@ def _stopping(rclpy, wait_s: float = 0.5) -> bool:
     return True
 
 
+# parameters rclpy itself declares on every node
+ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def ros_arguments_error(err: Exception) -> str:
+    """rcl's message for ``--ros-args`` it cannot parse, as one line: 'failed to initialize rcl:
+    Couldn't parse params file: '--params-file x.yaml'. Error: ..., at /project/src/...' ->
+    'command line: --ros-args: Couldn't parse params file: ... Error: ...'."""
+    text = " ".join(str(err).split())
+    text = text.removeprefix("failed to initialize rcl: ")
+    text = text.split(", at /")[0]
+    return f"command line: --ros-args: {text}"
+
+
+def check_no_unknown_parameters(node) -> None:
+    """ConfigError for a parameter given (-p or --params-file) that the node does not declare: a typo
+    would otherwise be ignored and the default used without a word."""
+    from gear_dynamics.errors import ConfigError
+    given = getattr(node, "_parameter_overrides", {})       # rclpy keeps the overrides here
+    unknown = sorted(set(given) - set(node._parameters))
+    if unknown:
+        known = sorted(n for n in node._parameters if n not in ROS_PARAMETERS)
+        raise ConfigError(f"node {node.get_name()}", f"parameter {unknown[0]}", given[unknown[0]].value,
+                          "a parameter of the node: " + ", ".join(known))
+
+
 def run_node(factory, args=None, executor_threads: int = 1) -> int:
     argv = list(sys.argv if args is None else args)
     own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
@@ -60,13 +86,18 @@ def run_node(factory, args=None, executor_threads: int = 1) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 
-    from gear_dynamics.errors import ConfigError
-    rclpy.init(args=argv)
+    from gear_dynamics.errors import GearDynamicsError
+    try:
+        rclpy.init(args=argv)
+    except RuntimeError as err:        # rclpy's RCLError: a params file or -p rule rcl cannot parse
+        print(f"error: {ros_arguments_error(err)}", file=sys.stderr)
+        return EXIT_CONFIG
     node = None
     try:
         try:
             node = factory()
-        except ConfigError as err:
+            check_no_unknown_parameters(node)
+        except GearDynamicsError as err:   # a bad value, an unknown name (mesh, line, DOF), a model error
             print(f"error: {err}", file=sys.stderr)
             return EXIT_CONFIG
         executor = SingleThreadedExecutor() if executor_threads == 1 else MultiThreadedExecutor(executor_threads)

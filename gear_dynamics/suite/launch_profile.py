@@ -22,6 +22,9 @@ Parameter values may use ``{run_dir}`` (the run's folder) and ``{domain}`` (ROS_
 """
 from __future__ import annotations
 
+import importlib
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -105,6 +108,9 @@ def load_profile(name_or_path: str) -> LaunchProfile:
         if extra:
             raise ConfigError(src, f"{key}.{sorted(extra)[0]}", raw[sorted(extra)[0]],
                               "one of executable, name, params_file, params, wait, enabled, barrier")
+        for flag in ("enabled", "barrier"):
+            if not isinstance(raw.get(flag, False), bool):
+                raise ConfigError(src, f"{key}.{flag}", raw[flag], "true or false (YAML booleans, not strings)")
         entry = NodeEntry(str(raw["executable"]), str(raw.get("name", raw["executable"])),
                           str(raw.get("params_file", "")), dict(raw.get("params") or {}),
                           str(raw.get("wait", "graph")), bool(raw.get("enabled", True)),
@@ -116,6 +122,8 @@ def load_profile(name_or_path: str) -> LaunchProfile:
         names.add(entry.name)
         if entry.params_file and not (config_dir() / entry.params_file).is_file():
             raise ConfigError(src, f"{key}.params_file", entry.params_file, f"a file in {config_dir()}")
+        if entry.enabled:
+            check_node_entry(src, key, entry)
         nodes.append(entry)
     if not nodes:
         raise ConfigError(src, "nodes", data.get("nodes"), "at least one node")
@@ -124,9 +132,96 @@ def load_profile(name_or_path: str) -> LaunchProfile:
         key = f"actions[{i}]"
         if not isinstance(raw, dict) or not {"at", "service", "type"} <= set(raw):
             raise ConfigError(src, key, raw, "a mapping with at, service, type (and request)")
-        actions.append(Action(float(raw["at"]), str(raw["service"]), str(raw["type"]), dict(raw.get("request") or {})))
-    duration = float(data.get("duration", 0.0))
-    if duration < 0:
-        raise ConfigError(src, "duration", duration, "a time >= 0 s")
+        action = Action(_time(src, f"{key}.at", raw["at"]), str(raw["service"]), str(raw["type"]),
+                        dict(raw.get("request") or {}))
+        check_action(src, key, action)
+        actions.append(action)
+    duration = _time(src, "duration", data.get("duration", 0.0))
     return LaunchProfile(path.stem, src, str(data.get("description", "")), duration, tuple(nodes),
                          tuple(sorted(actions, key=lambda a: a.at)))
+
+
+# -- checks of a profile, all made before the first process starts --------------------------------
+PLACEHOLDERS = ("run_dir", "domain")        # the {NAME}s a parameter value may use
+_EXECUTABLE = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+def _time(src: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ConfigError(src, key, value, "a finite time >= 0 s")
+    return float(value)
+
+
+def node_module(src: str, key: str, executable: str):
+    """The module gear_dynamics.nodes.<executable>, which must be a node (it has main())."""
+    known = ", ".join(node_executables())
+    if not _EXECUTABLE.match(executable) or executable not in node_executables():
+        raise ConfigError(src, f"{key}.executable", executable, f"a node executable of the package: {known}")
+    return importlib.import_module(f"gear_dynamics.nodes.{executable}")
+
+
+def node_executables() -> list[str]:
+    """The node modules of gear_dynamics/nodes/ (those with a main())."""
+    import pkgutil
+
+    import gear_dynamics.nodes as nodes
+    names = []
+    for info in pkgutil.iter_modules(nodes.__path__):
+        if not info.name.startswith("_") and "def main(" in (Path(nodes.__path__[0]) / f"{info.name}.py").read_text():
+            names.append(info.name)
+    return sorted(names)
+
+
+def check_node_entry(src: str, key: str, entry: NodeEntry) -> None:
+    """The executable is a node of the package, every parameter (params and params_file) one it declares,
+    and every {placeholder} one the launcher fills."""
+    module = node_module(src, key, entry.executable)
+    declared = getattr(module, "PARAMS", None)
+    given = dict(_params_file_values(src, key, entry))
+    given.update(entry.params)
+    if declared is not None:
+        names = {p.name for p in declared} | {"use_sim_time"}
+        for name in given:
+            if name not in names:
+                raise ConfigError(src, f"{key}.params.{name}", given[name],
+                                  f"a parameter of {entry.executable}: " + ", ".join(sorted(names)))
+    for name, value in entry.params.items():
+        for text in (value if isinstance(value, list) else [value]):
+            for ph in re.findall(r"\{([^{}]*)\}", text) if isinstance(text, str) else []:
+                if ph not in PLACEHOLDERS:
+                    raise ConfigError(src, f"{key}.params.{name}", value, "placeholders among "
+                                      + ", ".join("{" + p + "}" for p in PLACEHOLDERS))
+
+
+def _params_file_values(src: str, key: str, entry: NodeEntry) -> dict:
+    """The ros__parameters of the params file for this node (its name, or /**)."""
+    if not entry.params_file:
+        return {}
+    from gear_dynamics.io.config_loader import load_yaml
+    data = load_yaml(config_dir() / entry.params_file)
+    out = {}
+    for node_key in ("/**", entry.name, "/" + entry.name):
+        section = data.get(node_key) if isinstance(data, dict) else None
+        if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
+            out.update(section["ros__parameters"])
+    return out
+
+
+def check_action(src: str, key: str, action: Action) -> None:
+    """The service type is an installed pkg/srv/Type and the request names only fields of its Request."""
+    parts = action.type.split("/")
+    srv = None
+    if len(parts) == 3 and parts[1] == "srv" and all(p.isidentifier() for p in parts):
+        try:
+            srv = getattr(importlib.import_module(f"{parts[0]}.srv"), parts[2], None)
+        except ImportError:
+            srv = None
+    if srv is None:
+        raise ConfigError(src, f"{key}.type", action.type, "an installed service type pkg/srv/Type")
+    if not action.service.startswith("/"):
+        raise ConfigError(src, f"{key}.service", action.service, "an absolute service name (/node/name)")
+    fields = srv.Request.get_fields_and_field_types()
+    for name in action.request:
+        if name not in fields:
+            raise ConfigError(src, f"{key}.request.{name}", action.request[name],
+                              f"a field of {action.type} requests: " + (", ".join(fields) or "(none)"))

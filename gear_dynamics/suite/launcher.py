@@ -85,6 +85,7 @@ class Launcher:
         self.say = say or (lambda text: print(f"[up] {text}", flush=True))
         self.running: list[Running] = []
         self.died: list[str] = []
+        self.failed_actions: list[str] = []     # services whose timed call failed: the run exits 1
         self._node = None
         self._context = None
 
@@ -207,6 +208,7 @@ class Launcher:
                     result = self.call_service(a.service, a.type, a.request)
                     self.say(f"t={now:5.1f} s: {a.service} {a.request} -> {_brief(result)}")
                 except LaunchError as err:
+                    self.failed_actions.append(a.service)
                     self.say(f"t={now:5.1f} s: {a.service} failed: {err}")
             time.sleep(0.1)
 
@@ -276,7 +278,11 @@ def launch(profile: LaunchProfile, run_dir: Path, duration: float, grace: float 
             launcher.say(f"error: {err}")
             launcher.stop()
             return 1
-        return launcher.stop()
+        except BaseException:
+            launcher.stop()        # whatever went wrong, no node is left running
+            raise
+        code = launcher.stop()
+        return code or (1 if launcher.failed_actions else 0)
     finally:
         signal.signal(signal.SIGINT, old[0])
         signal.signal(signal.SIGTERM, old[1])
