@@ -92,6 +92,23 @@ def test_an_alias_bomb_is_refused_in_milliseconds_not_gigabytes(tmp_path):
     assert proc.elapsed < 10.0
 
 
+def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path):
+    """5000 nested lists ended in a RecursionError traceback inside PyYAML."""
+    refused(cli("validate", model_file(tmp_path, "model: " + "[" * 5000 + "]" * 5000 + "\n")),
+            "model.yaml: <document> = '<nesting too deep>'")
+
+
+@pytest.mark.parametrize("make", ["fifo", "device"])
+def test_a_fifo_or_a_device_is_refused_before_reading(tmp_path, make):
+    """A FIFO blocked the read forever; /dev/zero reports size 0 and grew past 4 GB."""
+    if make == "fifo":
+        path = tmp_path / "model.yaml"
+        os.mkfifo(path)
+    else:
+        path = Path("/dev/zero")
+    refused(cli("validate", path, timeout=60), f"{path}: <file>", "a regular file (not a FIFO, socket or device)")
+
+
 def test_a_recursive_alias_is_refused(tmp_path):
     refused(cli("validate", model_file(tmp_path, "model: &m [1, *m]\n")), "recursive alias")
 
@@ -142,6 +159,12 @@ CONTENT_CASES = [
     (lambda d: d.update(feedback=[{"name": "fb", "mesh": "mesh", "displacement_gain": 1.0,
                                    "displacement_delay": 1e9}]),
      ["feedback[0].displacement_delay = 1000000000.0", "GiB"]),
+    # accepted before: a ripple larger than the mean (negative stiffness), a mesh of a gear with itself
+    (lambda d: d["meshes"][0].update(stiffness={"mean": 1e8, "harmonics": [{"order": 1, "amplitude": 1.5e8}]}),
+     ["meshes[0].stiffness.harmonics", "keep the stiffness > 0 over the mesh period", "minimum -5e+07",
+      "negative stiffness"]),
+    (lambda d: d["meshes"][0].update(gear="pinion"),
+     ["meshes[0].gear = 'pinion'", "a body turning apart from the pinion 'pinion'", "a gear with itself"]),
 ]
 
 

@@ -108,12 +108,36 @@ def parse_yaml(text: str, source: str = "<yaml>"):
     loader.source = source
     try:
         return loader.get_single_data()
+    except RecursionError:     # PyYAML composes and constructs recursively: thousands of nesting levels
+        raise ConfigError(source, "<document>", "<nesting too deep>",
+                          "a document nested less deeply (a real configuration nests a few levels)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<document>"
         raise ConfigError(source, where, getattr(exc, "problem", None) or str(exc), "valid YAML") from None
     finally:
         loader.dispose()
+
+
+def _read_bounded(path: Path, source: str) -> str:
+    """The text of a regular file of at most MAX_FILE_BYTES. A FIFO would block the read, and a device
+    such as /dev/zero reports size 0 and never ends: both are refused before reading, and the read
+    itself stops after MAX_FILE_BYTES whatever the size said."""
+    import stat
+    mode = path.stat().st_mode
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(source)
+    if not stat.S_ISREG(mode):
+        raise ConfigError(source, "<file>", source, "a regular file (not a FIFO, socket or device)")
+    too_big = ConfigError(source, "<file>", f"more than {MAX_FILE_BYTES} bytes",
+                          f"a configuration file of at most {MAX_FILE_BYTES // 2**20} MiB")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise too_big
+    with open(path, "rb") as fh:
+        data = fh.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise too_big
+    return data.decode("utf-8")
 
 
 def load_yaml(path: str | Path) -> dict:
@@ -125,10 +149,7 @@ def load_yaml(path: str | Path) -> dict:
     path = Path(path)
     source = str(path)
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise ConfigError(source, "<file>", f"{path.stat().st_size} bytes",
-                              f"a configuration file of at most {MAX_FILE_BYTES // 2**20} MiB")
-        text = path.read_text()
+        text = _read_bounded(path, source)
     except FileNotFoundError:
         raise ConfigError(source, "<file>", source, "an existing YAML file") from None
     except IsADirectoryError:

@@ -17,15 +17,20 @@ from gear_dynamics.model.fields import Section
 from gear_dynamics.model.fourier import FourierSeries, parse_series_value
 from gear_dynamics.model.spec.types import DteForm, MeshCoupling, MeshLine, MeshType, Term
 
-# a contact radius series is checked positive on this many points per harmonic of the mesh period
-_RADIUS_CHECK_POINTS_PER_HARMONIC = 64
+# a series that must stay positive is checked on this many points per harmonic of the mesh period
+_POSITIVE_CHECK_POINTS_PER_HARMONIC = 64
+
+
+def minimum_over_period(series: FourierSeries) -> float:
+    """The smallest value of a mesh-periodic series (sampled finely enough for its highest harmonic)."""
+    n = _POSITIVE_CHECK_POINTS_PER_HARMONIC * max(1, series.n_harmonics)
+    return float(np.min(series(2.0 * math.pi * np.arange(n) / n)))
 
 
 def contact_radius(sec: Section, key: str) -> FourierSeries:
     """A hypoid contact radius r(Phi) (m): a number or a series, positive over the whole mesh period."""
     r = parse_series_value(sec, key)
-    n = _RADIUS_CHECK_POINTS_PER_HARMONIC * max(1, r.n_harmonics)
-    low = float(np.min(r(2.0 * math.pi * np.arange(n) / n)))
+    low = minimum_over_period(r)
     if not (low > 0.0):
         raise sec.error(key, sec.raw(key), f"a contact radius > 0 over the mesh period (its minimum is {low:.4g})")
     return r

@@ -15,7 +15,7 @@ import numpy as np
 
 from gear_dynamics.model.fields import Section
 from gear_dynamics.model.fourier import FourierSeries, parse_series, parse_series_value
-from gear_dynamics.model.spec.mesh_lines import geometric_lines, resolve_line
+from gear_dynamics.model.spec.mesh_lines import geometric_lines, minimum_over_period, resolve_line
 from gear_dynamics.model.spec.types import (
     Axis,
     Coupling,
@@ -298,6 +298,9 @@ def _parse_mesh(sec: Section, ref: DofRef, base_radius: dict, inertia: dict, k_s
 
     pinion_dof = _rotation(sec, ref, "pinion", pinion) if not generic else None
     gear_dof = _rotation(sec, ref, "gear", gear) if not generic else None
+    if not generic and pinion_dof == gear_dof:
+        raise sec.error("gear", gear, f"a body turning apart from the pinion {pinion!r} (both are {pinion_dof}: "
+                        "a mesh of a gear with itself)")
     stiffness = _parse_stiffness(sec, k_scale)
     te = parse_series(sec.section("transmission_error")) if sec.has("transmission_error") else FourierSeries()
     backlash = sec.number("backlash_half", 0.0, min=0)
@@ -376,6 +379,10 @@ def _parse_stiffness(sec: Section, k_scale: float | None) -> FourierSeries:
     series = parse_series(st)
     if series.mean <= 0:
         raise st.error("mean", series.mean, "a mean mesh stiffness > 0")
+    low = minimum_over_period(series)
+    if not low > 0:          # harmonics larger than the mean: the teeth would push the gears apart
+        raise st.error("harmonics", st.raw("harmonics"), f"harmonics that keep the stiffness > 0 over the mesh "
+                       f"period (mean {series.mean:.4g}, minimum {low:.4g}: negative stiffness)")
     return series
 
 
