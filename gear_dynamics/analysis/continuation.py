@@ -258,9 +258,8 @@ def branch_amplitude(flow, branch: Branch, coordinate: int = 0, samples_per_peri
 def plot_branches(branches: list, path, labels=None, ylabel: str = "amplitude", xlabel: str = "parameter",
                   title: str | None = None, amplitudes=None, sweep_points=None) -> None:
     """Branches as amplitude against the parameter: stable solid, unstable dashed, bifurcations marked."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     marks = {"fold": "o", "period-doubling": "s", "neimark-sacker": "^", "branch-point": "x"}

@@ -10,6 +10,15 @@ from pathlib import Path
 import numpy as np
 
 
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend: every figure of the package is written to a
+    file, on machines without a display too. The one place the backend is chosen."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
 def amplitude_spectrum(time: np.ndarray, signal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One-sided amplitude spectrum (Hann window, amplitude-corrected) of a uniformly sampled signal.
 
@@ -34,9 +43,7 @@ def mean_mesh_frequency(samples) -> float:
 def plot_mesh_response(block, mesh: str, path: str | Path, title: str | None = None) -> Path:
     """Write a three-panel PNG/PDF/SVG (by suffix): DTE vs time with the backlash band,
     DTE rate vs DTE, and the DTE amplitude spectrum over mesh orders."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ms = block.mesh(mesh)
     spec = block.model.spec

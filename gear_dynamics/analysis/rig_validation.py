@@ -321,9 +321,8 @@ def summary_lines(res: ValidationResult) -> list[str]:
 
 def write_report(res: ValidationResult, directory: str | Path, title: str = "Model versus rig") -> Path:
     """``directory/report.md`` with time_domain.png, spectrum.png and coherence.png beside it."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     from scipy.signal import coherence
 
     from gear_dynamics.analysis.plots import amplitude_spectrum

@@ -360,9 +360,8 @@ def write_csv(result: SweepResult, path) -> None:
 def plot_bifurcation(result: SweepResult, path, title: str | None = None, last: int | None = None,
                      xscale: float = 1.0, xlabel: str | None = None) -> None:
     """Poincare points (dots) and max/min DTE (lines) against the parameter, both directions in one figure."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
     styles = {1: ("tab:blue", "forward (increasing)"), -1: ("tab:red", "backward (decreasing)")}
     for sign, (color, label) in styles.items():

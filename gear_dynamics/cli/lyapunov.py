@@ -84,9 +84,8 @@ def run(args) -> int:
 
 
 def _plot(res, path, name):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
     t = res.interval * np.arange(1, res.n_intervals + 1)
     for j in range(res.running.shape[1]):

@@ -142,9 +142,8 @@ def split_by_stability(y, stable):
 
 
 def plot_curves(curves, path, title: str = "primary resonance (multiple scales): stable solid, unstable dashed"):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.8, 4.2), dpi=110)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, c) in enumerate(curves):

@@ -217,7 +217,7 @@ class RigSimulator(Node):
             now = time.monotonic()
             if now - self._last_cmd_log >= 1.0:
                 self._last_cmd_log = now
-                unit = "N" if out.unit == 1 else "N m"
+                unit = "N" if out.unit == out.UNIT_FORCE else "N m"
                 self.get_logger().info(f"damping command #{self.commands_received}: {out.value:g} {unit} "
                                        f"enabled={out.enabled} saturated={out.saturated}")
 
@@ -247,7 +247,7 @@ class RigSimulator(Node):
         if "BrakeStatus" in due:
             bt = brake_torque(sp.brake_torque, w, p["brake_c0"], p["brake_c1"])
             cmd = self.latest_command
-            if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == 2:
+            if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == cmd.UNIT_TORQUE:
                 bt += cmd.value
             lo, hi = self.db.signal_range("BrakeStatus", "BrakeTorque")
             self._send(self.encoder.encode("BrakeStatus", {"BrakeTorque": min(max(bt, lo), hi),

@@ -12,6 +12,8 @@ from __future__ import annotations
 import sys
 
 EXIT_CONFIG = 2
+# the log line a node prints once it is built and spinning (the launcher waits for it)
+READY_LINE = "ready"
 
 
 def node_help(factory) -> str:
@@ -103,7 +105,7 @@ def run_node(factory, args=None, executor_threads: int = 1) -> int:
         executor = SingleThreadedExecutor() if executor_threads == 1 else MultiThreadedExecutor(executor_threads)
         executor.add_node(node)
         freeze_heap()
-        node.get_logger().info("ready")
+        node.get_logger().info(READY_LINE)
         try:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gear_dynamics.errors import GearDynamicsError
+from gear_dynamics.nodes.runner import READY_LINE
 from gear_dynamics.suite.launch_profile import LaunchProfile, config_dir
 
 
@@ -158,7 +159,7 @@ class Launcher:
             if not run.alive():
                 raise LaunchError(f"{run.name} exited with code {run.proc.returncode} while starting; "
                                   f"its log ({run.log_path}):\n{run.log_tail()}")
-            if wait == "graph" and "ready" in run.log_tail(50) and self._in_graph(run.name):
+            if wait == "graph" and READY_LINE in run.log_tail(50) and self._in_graph(run.name):
                 return
             if wait.startswith("log:") and wait[4:] in run.log_path.read_text(errors="replace"):
                 return

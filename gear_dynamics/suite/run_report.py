@@ -165,9 +165,8 @@ def _control_effect(windows, rel_speed: float = 0.01):
 
 
 def plot_run(windows, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     meshes = sorted({w.mesh for w in windows})
     fig, axes = plt.subplots(len(meshes), 1, figsize=(9, 3.2 * len(meshes)), squeeze=False, sharex=True)
     colors = {0: "0.6", 1: "tab:green", 2: "tab:orange", 3: "tab:red"}

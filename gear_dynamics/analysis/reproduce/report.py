@@ -25,9 +25,8 @@ class Report:
 
 
 def figure(path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gear_dynamics.analysis.plots import pyplot
+    plt = pyplot()
     return plt, path
 
 
