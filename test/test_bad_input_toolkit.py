@@ -113,3 +113,14 @@ def test_contact_states_outside_minus_one_zero_one_are_refused(tmp_path, capsys)
     refused_in_process(["chaos", tmp_path / "s.csv", "--column", "x", "--time-column", "time", "--phase-column",
                         "phase", "--contact-column", "contact"], capsys,
                        "--contact-column = 'contact value 5'", "contact states -1 (back side), 0 (separated)")
+
+
+@pytest.mark.parametrize("make, fragment", [
+    (lambda d: d / "file" / "docs", "is not a directory"),
+    (lambda d: d / "file", "it exists and is not a folder"),
+])
+def test_reproduce_checks_its_output_folder_before_the_studies(tmp_path, capsys, make, fragment):
+    """It was a NotADirectoryError/FileExistsError traceback (after the studies, for a file in the way)."""
+    (tmp_path / "file").write_text("x")
+    refused_in_process(["reproduce", "ev-two-stage", "--quiet", "--workers", "0", "--output-dir", make(tmp_path)],
+                       capsys, "--output-dir", fragment)

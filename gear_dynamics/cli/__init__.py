@@ -52,7 +52,10 @@ def main(argv=None) -> int:
     """Run one subcommand. Only the package's own errors (GearDynamicsError: bad input, a diverging
     integration, an unwritable output) become one line on stderr with exit code 2 or 3; anything
     else is a programming error and keeps its traceback."""
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except SystemExit as exc:     # a refused flag (flags.Parser printed its line) or --help: the code, returned
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     try:
         return int(args.run(args) or 0)
     except IntegrationDivergedError as err:

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import json
 
+from gear_dynamics.flags import count
+
 
 def register(sub) -> None:
     s = sub.add_parser("reproduce", help="regenerate a paper's studies and write docs/reproduction/NAME.md",
                        description=__doc__.split("\n\n")[0])
     s.add_argument("name", help="hypoid-axle, ev-two-stage or amt-two-speed")
     s.add_argument("--output-dir", default="docs/reproduction", help="where NAME.md and its PNGs go")
-    s.add_argument("--workers", type=int, default=2, help="local Dask worker processes (0: serial)")
+    s.add_argument("--workers", type=count(0, 256), default=2, help="local Dask worker processes (0: serial)")
     s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="a running Dask scheduler")
     s.add_argument("--quick", action="store_true", help="coarser sweeps (a smoke run; the document says so)")
     s.add_argument("--json", action="store_true", help="print the document's numbers as JSON")
@@ -31,8 +33,8 @@ def run(args) -> int:
     from gear_dynamics.errors import ConfigError
     if args.name not in NAMES:
         raise ConfigError("reproduce", "NAME", args.name, f"one of {', '.join(NAMES)}")
-    if args.workers < 0:
-        raise ConfigError("reproduce", "--workers", args.workers, "an integer >= 0")
+    from gear_dynamics.io.output_paths import check_folder
+    check_folder(args.output_dir, "--output-dir")        # before minutes of studies, not after
     cluster = client = None
     try:
         if args.scheduler or args.workers > 0:
