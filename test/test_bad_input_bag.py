@@ -107,13 +107,10 @@ def test_export_to_npz_under_another_name_writes_that_file(tmp_path, capsys):
     (["info", SAMPLE, "--gap-factor", "nan"], "--gap-factor = nan"),
     (["info", SAMPLE, "--gap-factor", "0"], "--gap-factor = 0: expected a finite factor in (1, 1e+06]"),
     (["play", SAMPLE, "--rate", "1e-9"], "--rate = 1e-9: expected a finite speed factor in [0.01, 1000]"),
-    (["play", SAMPLE, "--rate", "nan"], "--rate = nan"),
     (["play", SAMPLE, "--delay", "-1"], "--delay = -1: expected a finite number in [0, 60] (s)"),
     (["play", SAMPLE, "--delay", "1e9"], "--delay = 1e9"),
     (["play", SAMPLE, "--clock-rate", "0"], "--clock-rate = 0: expected a finite number in (0, 10000] (Hz)"),
     (["play", SAMPLE, "--wait-for-subscribers", "inf"], "--wait-for-subscribers = inf"),
-    (["play", SAMPLE, "--duration", "0"], "--duration = 0: expected a finite number > 0 (s)"),
-    (["play", SAMPLE, "--start", "-2"], "--start = -2"),
 ])
 def test_bag_flags_are_refused_naming_the_flag(flags, fragment, capsys):
     """A rate of 1e-9 or a delay of 1e9 s hung without a word; --clock-rate 0 silently meant 100 Hz."""

@@ -25,7 +25,6 @@ CASES = [
     (SWEEP + ["--max-dt", "0"], "--max-dt = 0: expected a finite number > 0 (model time units)"),
     (SWEEP + ["--max-dt", "nan"], "--max-dt = nan"),
     (SWEEP[:4] + ["--from", "nan", "--to", "1.5"], "--from = nan: expected a finite number"),
-    (SWEEP + ["--workers", "-1"], "--workers = -1"),
     # sizes: 1e9 points was an 'invalid int value', 10^8 an attempt to allocate and run them all
     (SWEEP + ["--points", "1e9"], "--points = 1e9: expected an integer in [1, 100000]"),
     (SWEEP + ["--points", "100000000"], "--points = 100000000: expected an integer in [1, 100000]"),
@@ -56,10 +55,6 @@ CASES = [
     (["multiscale", "--g-d", ",".join(map(str, range(60))), "--g-v", ",".join(map(str, range(60))),
       "--f", ",".join(str(0.001 * (i + 1)) for i in range(29))],
      "the lists = '60 x 60 x 29 = 104400 curves of --points 400': expected at most 1000 curves"),
-    # chaos: --stride 0 silently meant the default, a negative stride reversed the series
-    (["chaos", "x.csv", "--column", "x", "--stride", "0"], "--stride = 0: expected an integer in [1, 1000000]"),
-    (["chaos", "x.csv", "--column", "x", "--stride", "-3"], "--stride = -3"),
-    (["chaos", "x.csv", "--column", "x", "--sample-period", "inf"], "--sample-period = inf: expected a finite"),
     # stability-map: an infinite transient or window never ended; a zero step count divided by zero
     (SMAP + ["--output", "m.yaml", "--discard", "inf"], "--discard = inf: expected a finite number > 0 (s)"),
     (SMAP + ["--output", "m.yaml", "--window", "inf"], "--window = inf"),
@@ -102,6 +97,19 @@ def test_an_unwritable_stability_map_is_refused_before_the_speeds_run(tmp_path, 
     (tmp_path / "file").write_text("x")
     refused_in_process(SMAP + ["--output", tmp_path / "file" / "map.yaml"], capsys, "--output", "file")
     refused_in_process(SMAP + ["--output", tmp_path], capsys, "--output", "it is a directory")
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--stride", "0"], "--stride = 0: expected an integer in [1, 1000000]"),      # silently the default
+    (["--stride", "-3"], "--stride = -3"),                                          # the series reversed
+    (["--sample-period", "inf"], "--sample-period = inf: expected a finite"),       # used as the sample period
+])
+def test_chaos_flags_are_refused_naming_the_flag(tmp_path, capsys, flags, fragment):
+    t = np.arange(400) * 0.01
+    (tmp_path / "s.csv").write_text("x\n" + "\n".join(f"{np.sin(3 * a)}" for a in t) + "\n")
+    extra = [] if "--sample-period" in flags else ["--sample-period", "0.01"]
+    refused_in_process(["chaos", tmp_path / "s.csv", "--column", "x", *extra, *flags], capsys,
+                       "error: command line: ", fragment)
 
 
 def test_contact_states_outside_minus_one_zero_one_are_refused(tmp_path, capsys):

@@ -230,7 +230,8 @@ FLAG_CASES = [
     (["--duration", "1", "--max-steps", "0"], "--max-steps = 0"),
     # a step or sample period longer than the run integrated nothing and reported success
     (["--duration", "1", "--dt", "100"], "--dt = 100.0: expected an RK4 step <= --duration 1"),
-    (["--duration", "1", "--sample-period", "5"], "--sample-period = 5.0: expected a sample period <= --duration 1"),
+    (["--duration", "1", "--dt", "0.5", "--sample-period", "2"],
+     "--sample-period = 2.0: expected a sample period <= --duration 1"),
 ]
 
 
