@@ -43,7 +43,9 @@ def register(sub) -> None:
     s.add_argument("--g-v", default="0", help="velocity gains (list)")
     s.add_argument("--tau-d", default="0", help="displacement delays (list; T/n allowed)")
     s.add_argument("--tau-v", default="0", help="velocity delays (list; T/n allowed)")
-    s.add_argument("--points", type=count(8, MAX_POINTS), default=400, help="points per curve branch")
+    s.add_argument("--points", type=count(8, MAX_POINTS), default=400,
+                   help=f"points per curve branch, 8 to {MAX_POINTS} (default 400; at most {MAX_CURVES} curves and "
+                        f"{MAX_TOTAL_POINTS:.0e} points in all)")
     s.add_argument("--output", default="multiscale", metavar="PREFIX")
     s.add_argument("--json", action="store_true")
     s.set_defaults(run=run)

@@ -36,7 +36,8 @@ def register(sub) -> None:
     s.add_argument("--from", dest="start", type=finite(), help="first value")
     s.add_argument("--to", dest="stop", type=finite(), help="last value")
     s.add_argument("--points", type=count(1, MAX_POINTS), default=51,
-                   help="number of values from --from to --to (default 51)")
+                   help=f"number of values from --from to --to, 1 to {MAX_POINTS} (default 51; a sweep of more "
+                        f"than {MAX_STEPS:.0e} RK4 steps in all is refused)")
     s.add_argument("--values", default=None, help="explicit comma-separated values instead of --from/--to")
     s.add_argument("--direction", choices=("forward", "backward", "both"), default="both")
     s.add_argument("--independent", action="store_true",
