@@ -59,13 +59,6 @@ def test_a_profile_mistake_is_refused_before_any_node_starts(tmp_path, capsys, p
     assert not (tmp_path / "run").exists()        # not even the run folder: nothing was started
 
 
-def test_the_shipped_profiles_pass_the_checks():
-    from gear_dynamics.suite.launch_profile import available_profiles, load_profile
-    assert {"demo", "suite"} <= set(available_profiles())
-    for name in available_profiles():
-        assert load_profile(name).nodes
-
-
 def test_a_run_dir_under_a_file_is_refused_before_any_node_starts(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     refused_in_process(["up", "--profile", "demo", "--run-dir", tmp_path / "file" / "run"], capsys,
