@@ -16,6 +16,7 @@ import importlib
 import sys
 
 from gear_dynamics.errors import GearDynamicsError, IntegrationDivergedError
+from gear_dynamics.flags import Parser
 
 EXIT_OK, EXIT_USAGE, EXIT_DIVERGED = 0, 2, 3
 
@@ -37,7 +38,7 @@ COMMANDS = [
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gear-dynamics",
+    p = Parser(prog="gear-dynamics",
                                 description="Nonlinear gear-transmission dynamics for test rigs: "
                                             "engine, ROS 2 suite, bags, analysis.",
                                 epilog="exit codes: 0 ok, 2 bad input, 3 integration diverged")
@@ -51,7 +52,10 @@ def main(argv=None) -> int:
     """Run one subcommand. Only the package's own errors (GearDynamicsError: bad input, a diverging
     integration, an unwritable output) become one line on stderr with exit code 2 or 3; anything
     else is a programming error and keeps its traceback."""
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except SystemExit as exc:     # a refused flag (flags.Parser printed its line) or --help: the code, returned
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     try:
         return int(args.run(args) or 0)
     except IntegrationDivergedError as err:

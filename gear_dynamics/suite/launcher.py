@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gear_dynamics.errors import GearDynamicsError
+from gear_dynamics.nodes.runner import READY_LINE
 from gear_dynamics.suite.launch_profile import LaunchProfile, config_dir
 
 
@@ -85,6 +86,7 @@ class Launcher:
         self.say = say or (lambda text: print(f"[up] {text}", flush=True))
         self.running: list[Running] = []
         self.died: list[str] = []
+        self.failed_actions: list[str] = []     # services whose timed call failed: the run exits 1
         self._node = None
         self._context = None
 
@@ -157,7 +159,7 @@ class Launcher:
             if not run.alive():
                 raise LaunchError(f"{run.name} exited with code {run.proc.returncode} while starting; "
                                   f"its log ({run.log_path}):\n{run.log_tail()}")
-            if wait == "graph" and "ready" in run.log_tail(50) and self._in_graph(run.name):
+            if wait == "graph" and READY_LINE in run.log_tail(50) and self._in_graph(run.name):
                 return
             if wait.startswith("log:") and wait[4:] in run.log_path.read_text(errors="replace"):
                 return
@@ -207,6 +209,7 @@ class Launcher:
                     result = self.call_service(a.service, a.type, a.request)
                     self.say(f"t={now:5.1f} s: {a.service} {a.request} -> {_brief(result)}")
                 except LaunchError as err:
+                    self.failed_actions.append(a.service)
                     self.say(f"t={now:5.1f} s: {a.service} failed: {err}")
             time.sleep(0.1)
 
@@ -276,7 +279,11 @@ def launch(profile: LaunchProfile, run_dir: Path, duration: float, grace: float 
             launcher.say(f"error: {err}")
             launcher.stop()
             return 1
-        return launcher.stop()
+        except BaseException:
+            launcher.stop()        # whatever went wrong, no node is left running
+            raise
+        code = launcher.stop()
+        return code or (1 if launcher.failed_actions else 0)
     finally:
         signal.signal(signal.SIGINT, old[0])
         signal.signal(signal.SIGTERM, old[1])
