@@ -288,3 +288,44 @@ def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_n
         for n in (sim, bridge):
             n.close()
             n.destroy_node()
+
+
+@pytest.mark.parametrize("unit, expected_added", [("torque", 7.5), ("force", 0.0)])
+def test_a_torque_command_is_added_to_the_reported_brake_torque(ros_context, ros_node, unit, expected_added):
+    """apply_command_torque: an enabled torque command over CAN adds to the brake torque the rig reports
+    (a force command does not); the status frames keep flowing while commands arrive."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from test_can_end_to_end import damping_block
+
+    from gear_dynamics.nodes.can_bridge import CanBridge
+    from gear_dynamics.nodes.rig_simulator import RigSimulator
+    from gear_dynamics_msgs.msg import DampingCommand
+
+    def overrides(**kw):
+        return [Parameter(k, value=v) for k, v in kw.items()]
+    channel = f"vcan_torque_{time.monotonic_ns()}"
+    sim = RigSimulator(context=ros_context, parameter_overrides=overrides(
+        interface="virtual", channel=channel, profile="constant", speed_rpm=1000.0, brake_torque=20.0,
+        apply_command_torque=True, publish_measured=False))
+    bridge = CanBridge(context=ros_context, parameter_overrides=overrides(interface="virtual", channel=channel))
+    lis = Listener(ros_node, raw=False)
+    ex = SingleThreadedExecutor(context=ros_context)
+    for n in (sim, bridge, ros_node):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: len(lis.drive) > 10, 20)
+        assert lis.drive[-1].brake_torque == pytest.approx(20.0, abs=0.05)
+        block = damping_block(7.5, 0)
+        block.unit = DampingCommand.UNIT_TORQUE if unit == "torque" else DampingCommand.UNIT_FORCE
+        lis.cmd_pub.publish(block)
+        assert spin_until(ex, lambda: sim.latest_command is not None, 10)
+        n = len(lis.drive)
+        assert spin_until(ex, lambda: len(lis.drive) > n + 10, 10)
+        assert lis.drive[-1].brake_torque == pytest.approx(20.0 + expected_added, abs=0.05)
+        assert sim.frame_error is None
+    finally:
+        ex.shutdown()
+        for n in (sim, bridge):
+            n.close()
+            n.destroy_node()

@@ -46,8 +46,9 @@ from gear_dynamics.io.slcan import default_pty_link
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.arrays import float64_field, int8_field
 from gear_dynamics.nodes.can_bridge import ros_time
-from gear_dynamics.nodes.diagnostics import OK, WARN, Diagnostics
+from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
 from gear_dynamics.nodes.parameters import Param, declare_parameters
+from gear_dynamics_msgs.msg import DampingCommand
 
 NODE_NAME = "rig_simulator"
 MAX_LATE_SLOTS = 3          # a status frame later than this many cycles is dropped, not sent in a burst
@@ -155,6 +156,7 @@ class RigSimulator(Node):
         self.periods = periods
         self._next_due = {n: 0.0 for n in periods}
         self.late_slots_skipped = 0
+        self.frame_error: str | None = None     # the last error of the sender thread (diagnostics)
         self._frame_thread = threading.Thread(target=self._frame_loop, name="rig-frames", daemon=True)
         self._frame_thread.start()
         self.create_timer(1.0, self.on_health)
@@ -220,7 +222,7 @@ class RigSimulator(Node):
             now = time.monotonic()
             if now - self._last_cmd_log >= 1.0:
                 self._last_cmd_log = now
-                unit = "N" if out.unit == out.UNIT_FORCE else "N m"
+                unit = "N" if out.unit == DampingCommand.UNIT_FORCE else "N m"
                 self.get_logger().info(f"damping command #{self.commands_received}: {out.value:g} {unit} "
                                        f"enabled={out.enabled} saturated={out.saturated}")
 
@@ -231,7 +233,12 @@ class RigSimulator(Node):
             if wait > 0:
                 time.sleep(min(wait, 0.1))       # bounded: close() is seen within 0.1 s
                 continue
-            self.on_tick()
+            try:
+                self.on_tick()
+            except Exception as err:             # a thread dies silently: say so, and keep the rig running
+                if self.frame_error is None:
+                    self.get_logger().error(f"sending status frames: {type(err).__name__}: {err}")
+                self.frame_error = f"{type(err).__name__}: {err}"
 
     def on_tick(self) -> None:
         """Send every status and heartbeat frame whose slot has come."""
@@ -259,7 +266,7 @@ class RigSimulator(Node):
         if "BrakeStatus" in due:
             bt = brake_torque(sp.brake_torque, w, p["brake_c0"], p["brake_c1"])
             cmd = self.latest_command
-            if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == cmd.UNIT_TORQUE:
+            if p["apply_command_torque"] and cmd is not None and cmd.enabled and cmd.unit == DampingCommand.UNIT_TORQUE:
                 bt += cmd.value
             lo, hi = self.db.signal_range("BrakeStatus", "BrakeTorque")
             self._send(self.encoder.encode("BrakeStatus", {"BrakeTorque": min(max(bt, lo), hi),
@@ -390,7 +397,9 @@ class RigSimulator(Node):
         if self.adapter is not None:
             values.update(host_open=self.adapter.is_open, frames_dropped=self.adapter.dropped)
         level, msg = OK, "sending"
-        if self.adapter is not None and not self.adapter.is_open:
+        if self.frame_error is not None:
+            level, msg = ERROR, f"status frames failed: {self.frame_error}"
+        elif self.adapter is not None and not self.adapter.is_open:
             level, msg = WARN, "no host has opened the adapter"
         elif self.measured_skipped:
             level, msg = WARN, f"measured DTE behind the wall clock ({self.measured_skipped} blocks skipped)"
