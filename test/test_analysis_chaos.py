@@ -1,11 +1,13 @@
 """The chaos indicators against known answers: the 0-1 test on the logistic map, Rosenstein's
-largest Lyapunov exponent on the Lorenz system (0.906) and on the logistic map (ln 2)."""
+largest Lyapunov exponent on the Lorenz system (0.906) and on the logistic map (ln 2), and the
+convergence check on the Lorenz series (the maps' are in test_analysis_convergence.py)."""
 import math
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from gear_dynamics.analysis.convergence import check_convergence
 from gear_dynamics.analysis.lyapunov_series import embedding_delay, largest_lyapunov
 from gear_dynamics.analysis.zero_one_test import zero_one_test
 
@@ -121,3 +123,15 @@ def test_rosenstein_refuses_what_it_cannot_judge():
     x = logistic(4.0, 500)
     x[100] = np.nan
     assert math.isnan(largest_lyapunov(x, 1.0).exponent)
+
+
+# ------------------------------------------------------------------ convergence (convergence.py)
+
+def test_lorenz_x_converges_to_0906(lorenz_x):
+    """A flow sampled finely (every 0.01, 100 time units): the exponent per time unit, from all the samples
+    and from the newest half, is Sprott's 0.906 within the estimator's spread."""
+    x, dt = lorenz_x
+    c = check_convergence(x, float(np.ptp(x)), dt, chaos=True)
+    assert c.converged, c.reason
+    assert c.full.exponent == pytest.approx(0.906, abs=0.1)
+    assert c.half.exponent == pytest.approx(0.906, abs=0.2)

@@ -215,8 +215,9 @@ def test_steady_tracker_counts_the_time_at_a_steady_speed():
 def test_chaos_is_not_judged_before_the_speed_settles():
     ms, dt = gear_pair_run(0.7, 0.2, periods=400)
     a = analyse(ms, dt, settled_s=0.1)
-    assert (a.verdict, a.severity) == (VERDICT_STABLE, SEVERITY_WARN)     # impacts, no chaos verdict
-    assert "settling (0.1 s at this speed)" in a.verdict_reason
+    # no verdict (K and lambda judge only a stationary series); WARN for the impacts
+    assert (a.verdict, a.severity) == (VERDICT_UNKNOWN, SEVERITY_WARN)
+    assert a.verdict_reason.startswith("unknown (settling, 0.1 s at this speed)")
 
 
 @pytest.fixture(scope="module")

@@ -33,6 +33,9 @@ BLOCK = 512                              # samples per MeshStateBlock (10 ms)
 WINDOW, HOP = 0.5, 0.25                  # s
 PHASE_S = 1.25                           # s of samples per condition: 4 windows fully inside, the last
                                          # one after the analyzer's 0.5 s of settling at a new speed
+CHAOS_S = 3.0                            # the chaos condition: a verdict needs its indicators converged
+                                         # (the history since the speed settled: 262 cycles at 1.25 s give
+                                         # K 0.49 from the newest half, 0.92 from all: "unknown (too short)")
 
 
 def gear_pair_samples(w, fa, seconds=PHASE_S):
@@ -182,7 +185,7 @@ def analyzer(rig=None, **params):
 @pytest.fixture(scope="module")
 def conditions():
     return {"no impact": gear_pair_samples(1.6, 0.05), "impacts": gear_pair_samples(1.0, 0.05),
-            "chaos": gear_pair_samples(0.7, 0.2)}
+            "chaos": gear_pair_samples(0.7, 0.2, CHAOS_S)}
 
 
 def test_statistics_equal_numpy_and_levels_follow_the_conditions(rig, conditions):
@@ -198,7 +201,7 @@ def test_statistics_equal_numpy_and_levels_follow_the_conditions(rig, conditions
                 got = rig.analyses_of("mesh", first, end)
                 return got if got and got[-1][0] + got[-1][1].sample_count == end else None
             inside = rig.wait_for(up_to_the_end, what=f"the analyses of '{name}' up to its last sample")
-            assert len(inside) == 4
+            assert len(inside) == round((len(arrays["dte"]) * DT - WINDOW) / HOP) + 1
             t_done = time.monotonic()
             for i0, m in inside:
                 s = slice(i0 - first, i0 - first + m.sample_count)
@@ -223,6 +226,9 @@ def test_statistics_equal_numpy_and_levels_follow_the_conditions(rig, conditions
         # the chaos window said why
         chaos = [m for m in rig.analyses if m.verdict == m.VERDICT_UNSTABLE]
         assert chaos and all(m.verdict_reason.startswith("chaotic") and m.zero_one_test_k > 0.5 for m in chaos)
+        # ... from more cycles than one window holds (175 here), and with its convergence check passed
+        assert all(m.section_sample_count > 350 and abs(m.zero_one_test_k - m.zero_one_test_k_half) < 0.1
+                   for m in chaos)
         assert node.alive()
 
 

@@ -5,8 +5,11 @@ test process; the recorder keeps /gear/state and the live /gear/analysis. Replay
 /gear/state from the first sample of a live analysis window on (written to a second bag with
 our BagWriter, so the fresh analyzer's hops fall on the live windows), played by
 `gear-dynamics bag play` into a fresh mesh_analyzer. Every window analysed in both runs must
-agree to 1e-9 in every MeshAnalysis field computed from its samples, and in the verdict where
-both analyzers had seen the speed steady long enough to judge.
+agree to 1e-9 in every MeshAnalysis field computed from its samples; the chaos indicators, their
+convergence check and the verdict, which use the Poincare samples of every window since the speed
+settled (section_history.py), agree where both analyzers held the same count of them (the live
+analyzer started its history earlier, so this is where both had reset it at the same window or both
+are full).
 """
 import math
 import subprocess
@@ -18,18 +21,19 @@ import pytest
 from ros_processes import NodeProcess, node_env
 from suite_harness import Probe
 
+from gear_dynamics.analysis.section_history import CAPACITY
 from gear_dynamics.io.bag import BagReader, BagWriter
 
 pytestmark = pytest.mark.slow
 T = 5e-5
 HOP = 0.2
-# every field that is a function of the window's samples; the verdict also depends on how long the
-# speed has been steady (the analyzer's history: a live window after a gap says "settling"), so it
-# is compared where both analyzers had settled
+# every field that is a function of the window's samples; the indicators and the verdict also depend
+# on the analyzer's history (the section samples since the speed settled, how long it has been steady)
 SCALARS = ("window_duration", "sample_count", "dte_mean", "dte_rms", "dte_peak_to_peak", "mesh_force_mean",
-           "mesh_force_rms", "mesh_force_max", "pinion_speed_mean", "mesh_frequency",
-           "largest_lyapunov_exponent", "zero_one_test_k", "poincare_period", "contact_regime",
+           "mesh_force_rms", "mesh_force_max", "pinion_speed_mean", "mesh_frequency", "contact_regime",
            "separated_fraction", "back_side_fraction")
+INDICATORS = ("largest_lyapunov_exponent", "zero_one_test_k", "poincare_period", "section_sample_count",
+              "largest_lyapunov_exponent_half", "zero_one_test_k_half", "poincare_period_half")
 
 
 def _ns(stamp):
@@ -113,7 +117,12 @@ def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
         for f in ("dominant_orders", "dominant_frequencies", "dominant_amplitudes"):
             assert len(getattr(a, f)) == len(getattr(r, f)) and all(
                 _same(x, y) for x, y in zip(getattr(a, f), getattr(r, f))), f
-        if "settling" not in a.verdict_reason and "settling" not in r.verdict_reason:
+        # equal counts below the history's capacity: both reset it at the same window, so the same samples
+        # (full histories may have recomputed their indicators at different windows: stream_analysis.py)
+        if a.section_sample_count == r.section_sample_count < CAPACITY and \
+                "settling" not in a.verdict_reason + r.verdict_reason:
             settled += 1
+            for f in INDICATORS:
+                assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f))
             assert (a.verdict, a.verdict_reason) == (r.verdict, r.verdict_reason)
     assert matched >= 8, f"{matched} windows in common of {len(replayed)} replayed, {len(live)} live"

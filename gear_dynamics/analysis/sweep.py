@@ -57,6 +57,9 @@ class SweepSettings:
     max_dt: float = math.inf             # RK4 step cap (time units): more steps per period when T/steps exceeds it
     rigid_start: bool = True             # fresh starts: initial velocities scaled to the speed drive's value
     linked: tuple = ()                   # ((path, xs, ys), ...): path set to interp(value, xs, ys) at each point
+    # while the verdict is "unknown (too short)" (window_analysis, convergence.py), the recording is
+    # doubled, up to this many mesh periods (0: record_periods, no extension)
+    max_record_periods: int = 0
 
     def validate(self, source: str = "sweep") -> None:
         if self.direction not in DIRECTIONS:
@@ -66,6 +69,8 @@ class SweepSettings:
         for key in ("record_periods", "steps_per_period"):
             if int(getattr(self, key)) < 1:
                 raise ConfigError(source, key, getattr(self, key), "an integer >= 1")
+        if int(self.max_record_periods) < 0:
+            raise ConfigError(source, "max_record_periods", self.max_record_periods, "an integer >= 0")
         if int(self.transient_periods) < 0:
             raise ConfigError(source, "transient_periods", self.transient_periods, "an integer >= 0")
 
@@ -90,6 +95,11 @@ class PointResult:
     verdict: int              # window_analysis VERDICT_*
     reason: str
     dte: np.ndarray | None = None   # recorded DTE per step (kept only when asked)
+    record_periods: int = 0         # mesh periods recorded (more than asked when the verdict needed them)
+    section_samples: int = 0        # once-per-cycle samples period, K and the exponent came from
+    zero_one_k_half: float = math.nan      # K from the newest half of them (the convergence check)
+    lyapunov_series_half: float = math.nan # the exponent from the newest half (1/time unit)
+    period_half: int = 0                   # the period from the newest half
 
 
 @dataclass
@@ -116,6 +126,10 @@ class SweepResult:
                 "pinion_speed": col("pinion_speed"),
                 "dte_max": col("dte_max"), "dte_min": col("dte_min"), "dte_mean": col("dte_mean"),
                 "dte_std": col("dte_std"), "period": col("period").astype(np.int64),
+                "point_record_periods": col("record_periods").astype(np.int64),
+                "section_samples": col("section_samples").astype(np.int64),
+                "zero_one_k_half": col("zero_one_k_half"), "lyapunov_series_half": col("lyapunov_series_half"),
+                "period_half": col("period_half").astype(np.int64),
                 "zero_one_k": col("zero_one_k"), "lyapunov_series": col("lyapunov_series"),
                 "regime": col("regime").astype(np.int64), "verdict": col("verdict").astype(np.int64),
                 "contact_fraction": np.array([p.contact_fraction for p in self.points], dtype=float).reshape(n, 3),
@@ -205,13 +219,10 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
         # samples once per mesh period only: the transient is dropped
         skip = rk4(dt, period)
         skip.advance(state, settings.transient_periods * period)
-    block = rec.advance(state, settings.record_periods * period)
-    ms = block.mesh(mesh, settings.line)
+    teeth = spec.mesh(mesh).teeth_pinion if spec.mesh(mesh).phase_dof is not None else 1.0
+    ms, win, recorded = _record_until_converged(rec, state, settings, mesh, period, dt, teeth)
     contact = ms.contact
     n = max(len(contact), 1)
-    teeth = spec.mesh(mesh).teeth_pinion if spec.mesh(mesh).phase_dof is not None else 1.0
-    win = analyze_window(ms.dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, contact, dt,
-                         pinion_teeth=teeth)
     speed = float(np.mean(np.abs(ms.pinion_speed))) if np.all(np.isfinite(ms.pinion_speed)) else math.nan
     result = PointResult(0, 0, float(value), float(w), speed, np.asarray(win.section_dte, float),
                          float(ms.dte.max()), float(ms.dte.min()), float(ms.dte.mean()), float(ms.dte.std()),
@@ -219,8 +230,30 @@ def simulate_point(data: dict, source: str, settings: SweepSettings, value: floa
                           float(np.sum(contact < 0)) / n),
                          int(win.poincare_period), float(win.zero_one_test_k), float(win.largest_lyapunov_exponent),
                          int(win.contact_regime), int(win.verdict), win.verdict_reason,
-                         ms.dte.copy() if keep_dte else None)
+                         ms.dte.copy() if keep_dte else None, recorded, int(win.section_sample_count),
+                         float(win.zero_one_test_k_half), float(win.largest_lyapunov_exponent_half),
+                         int(win.poincare_period_half))
     return result, (state, w)
+
+
+def _record_until_converged(rec, state, settings: SweepSettings, mesh: str, period: float, dt: float, teeth):
+    """Record ``record_periods`` mesh periods and analyse them; while the verdict is "unknown (too
+    short)", record as many again (doubling the data) up to ``max_record_periods``.
+    Returns (MeshSamples of the whole recording, WindowAnalysis, mesh periods recorded)."""
+    from gear_dynamics.model.simulator import MeshSamples
+    limit = max(int(settings.record_periods), int(settings.max_record_periods))
+    parts, recorded = [], 0
+    more = int(settings.record_periods)
+    while True:
+        parts.append(rec.advance(state, more * period).mesh(mesh, settings.line))
+        recorded += more
+        ms = parts[0] if len(parts) == 1 else MeshSamples(
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in MeshSamples.__dataclass_fields__))
+        win = analyze_window(ms.dte, ms.dte_rate, ms.force, ms.pinion_speed, ms.mesh_phase, ms.contact, dt,
+                             pinion_teeth=teeth)
+        if not win.too_short or recorded >= limit:
+            return ms, win, recorded
+        more = min(recorded, limit - recorded)
 
 
 # -- chains and tasks ------------------------------------------------------------------------------------
@@ -336,7 +369,8 @@ def write_npz(result: SweepResult, path) -> None:
     s = result.settings
     np.savez_compressed(path, parameter=np.array(s.parameter), source=np.array(result.source),
                         mesh=np.array(result.mesh), transient_periods=s.transient_periods,
-                        record_periods=s.record_periods, steps_per_period=s.steps_per_period,
+                        record_periods=s.record_periods, max_record_periods=s.max_record_periods,
+                        steps_per_period=s.steps_per_period,
                         carry_state=s.carry_state, **result.arrays())
 
 
@@ -347,13 +381,17 @@ def write_csv(result: SweepResult, path) -> None:
         w.writerow(["direction", "index", result.settings.parameter, "mesh_frequency", "pinion_speed_rad_s",
                     "dte_max", "dte_min",
                     "dte_mean", "dte_std", "drive_flank_fraction", "separated_fraction", "back_flank_fraction",
-                    "poincare_points", "period", "zero_one_k", "lyapunov_series", "regime", "verdict", "reason"])
+                    "poincare_points", "period", "zero_one_k", "lyapunov_series", "record_periods",
+                    "section_samples", "period_half", "zero_one_k_half", "lyapunov_series_half",
+                    "regime", "verdict", "reason"])
         for p in result.points:
             w.writerow(["forward" if p.direction > 0 else "backward", p.index, repr(p.value),
                         repr(p.mesh_frequency), repr(p.pinion_speed), repr(p.dte_max), repr(p.dte_min),
                         repr(p.dte_mean),
                         repr(p.dte_std), *(repr(c) for c in p.contact_fraction), len(p.poincare), p.period,
-                        repr(p.zero_one_k), repr(p.lyapunov_series), REGIME_NAMES.get(p.regime, p.regime),
+                        repr(p.zero_one_k), repr(p.lyapunov_series), p.record_periods, p.section_samples,
+                        p.period_half, repr(p.zero_one_k_half), repr(p.lyapunov_series_half),
+                        REGIME_NAMES.get(p.regime, p.regime),
                         VERDICTS.get(p.verdict, p.verdict), p.reason])
 
 

@@ -39,6 +39,10 @@ def register(sub) -> None:
                         "each direction, as an acceleration / deceleration run)")
     s.add_argument("--transient-periods", type=int, default=300, help="mesh periods dropped per point")
     s.add_argument("--record-periods", type=int, default=100, help="mesh periods kept per point")
+    s.add_argument("--max-record-periods", type=int, default=0,
+                   help="while a point's verdict is 'unknown (too short)' (its 0-1 K, Lyapunov exponent or period "
+                        "changed when the data doubled), double its recording up to this many mesh periods; "
+                        "0: no extension")
     s.add_argument("--steps-per-period", type=int, default=64, help="RK4 steps per mesh period")
     s.add_argument("--max-dt", type=float, default=math.inf,
                    help="RK4 step cap (model time units); more steps per period where T/steps exceeds it")
@@ -81,7 +85,8 @@ def run(args) -> int:
     overrides = tuple(parse_assignment(item) for item in args.set)
     settings = sw.SweepSettings(args.parameter, _values(args), args.direction, not args.independent,
                                 args.transient_periods, args.record_periods, args.steps_per_period,
-                                args.mesh, 0, overrides, args.max_dt)
+                                args.mesh, 0, overrides, args.max_dt,
+                                max_record_periods=args.max_record_periods)
     if args.workers < 0:
         raise ConfigError("sweep", "--workers", args.workers, "an integer >= 0")
     prefix = Path(args.output)
@@ -152,5 +157,6 @@ def _summary(result, elapsed, where, files) -> dict:
     return {"command": "sweep", "model": result.source, "parameter": s.parameter, "mesh": result.mesh,
             "values": [s.values[0], s.values[-1], len(s.values)], "carry_state": s.carry_state,
             "transient_periods": s.transient_periods, "record_periods": s.record_periods,
+            "max_record_periods": s.max_record_periods,
             "steps_per_period": s.steps_per_period, "where": where, "elapsed_s": round(elapsed, 3),
             "directions": dirs, "files": files}

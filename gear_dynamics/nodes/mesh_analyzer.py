@@ -5,8 +5,10 @@
 Each mesh seen on /gear/state (or the one named by ``mesh``) gets its own sliding window of
 ``window`` s; the windows that end at a stream sample index that is a whole multiple of ``hop`` s
 of samples (sample time, not wall time; so a replay from any point, at any rate, gives the same
-windows) are analysed by ``gear_dynamics.analysis.window_analysis.analyze_window`` (statistics, order
-spectrum, Poincare section and period, 0-1 test, Lyapunov, contact regime, verdict) and published.
+windows) are analysed by ``gear_dynamics.analysis.stream_analysis.StreamAnalysis`` (``analyze_window``:
+statistics, order spectrum, Poincare section and period, 0-1 test, Lyapunov, contact regime, verdict;
+the indicators from every Poincare sample since the speed settled, and a verdict only when they have
+converged: the same from the newest half of those samples) and published.
 A gap in ``first_sample_index`` restarts that mesh's window (counted in diagnostics).
 
 Diagnostics: OK regular without impact; WARN impacts (separation or back-side contact), an input
@@ -24,11 +26,11 @@ import numpy as np
 from rclpy.node import Node
 
 from gear_dynamics.analysis.contact_regime import REGIME_NAMES
-from gear_dynamics.analysis.operating_point import SteadyTracker
 from gear_dynamics.analysis.sample_window import SampleWindow
 from gear_dynamics.analysis.stability_map import read_stability_map, resolve_map_path
 from gear_dynamics.analysis.statistics import speed_trend
-from gear_dynamics.analysis.window_analysis import SEVERITY_ERROR, SEVERITY_OK, SEVERITY_WARN, analyze_window
+from gear_dynamics.analysis.stream_analysis import StreamAnalysis
+from gear_dynamics.analysis.window_analysis import SEVERITY_ERROR, SEVERITY_OK, SEVERITY_WARN
 from gear_dynamics.errors import ConfigError
 from gear_dynamics.nodes import topics
 from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
@@ -71,12 +73,14 @@ def analysis_message(wa, stamp_ns: int, model_name: str, mesh_name: str):
     msg.model_name, msg.mesh_name = model_name, mesh_name
     for f in ("dte_mean", "dte_rms", "dte_peak_to_peak", "mesh_force_mean", "mesh_force_rms", "mesh_force_max",
               "pinion_speed_mean", "mesh_frequency", "largest_lyapunov_exponent", "zero_one_test_k",
-              "separated_fraction", "back_side_fraction"):
+              "zero_one_test_k_half", "largest_lyapunov_exponent_half", "separated_fraction", "back_side_fraction"):
         setattr(msg, f, float(getattr(wa, f)))
     msg.dominant_orders = [float(v) for v in wa.dominant_orders]
     msg.dominant_frequencies = [float(v) for v in wa.dominant_frequencies]
     msg.dominant_amplitudes = [float(v) for v in wa.dominant_amplitudes]
     msg.poincare_period = int(wa.poincare_period)
+    msg.poincare_period_half = int(wa.poincare_period_half)
+    msg.section_sample_count = int(wa.section_sample_count)
     msg.contact_regime = int(wa.contact_regime)
     msg.verdict = int(wa.verdict)
     msg.verdict_reason = wa.verdict_reason
@@ -102,7 +106,7 @@ class _Mesh:
         self.analyses = 0
         self.analysis_s = 0.0
         self.rejected = 0
-        self.steady = SteadyTracker()
+        self.stream = StreamAnalysis()     # settled time and the section samples since the speed settled
 
 
 class MeshAnalyzer(Node):
@@ -147,7 +151,7 @@ class MeshAnalyzer(Node):
         elif m.window.sample_period is not None and abs(m.window.sample_period - sp) > 1e-9 * sp:
             # a new sample period: a window of the same duration in the new samples
             old, m.window = m.window, self.sample_window(sp)
-            m.steady.reset()
+            m.stream.reset()
             m.window.gaps, m.window.dropped_samples, m.window.restarts = old.gaps, old.dropped_samples, old.restarts + 1
             self.get_logger().info(f"mesh {name!r}: window restarted (sample period {old.sample_period!r} -> {sp!r})")
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -160,7 +164,7 @@ class MeshAnalyzer(Node):
         if reason == "gap":
             self.last_gap = time.monotonic()
         if reason:
-            m.steady.reset()             # the speed may have changed while samples were missing
+            m.stream.reset()             # the speed may have changed while samples were missing
         if reason:
             self.get_logger().info(f"mesh {name!r}: window restarted ({reason}; {m.window.dropped_samples} "
                                    f"samples dropped so far)")
@@ -178,11 +182,8 @@ class MeshAnalyzer(Node):
         a = w.arrays
         t0 = time.perf_counter()
         teeth = self.p["pinion_teeth"] or None
-        settled_s = m.steady.update(w.stamp_ns * 1e-9, a["mesh_phase"], w.sample_period)
-        wa = analyze_window(a["dte"], a["dte_rate"], a["mesh_force"], a["pinion_speed"], a["mesh_phase"],
-                            a["contact_state"], w.sample_period, poincare_phase=self.p["poincare_phase"],
-                            pinion_teeth=teeth, chaos_indicators_always=self.p["chaos_indicators_always"],
-                            settled_s=settled_s)
+        wa = m.stream.analyse(w, poincare_phase=self.p["poincare_phase"], pinion_teeth=teeth,
+                              chaos_indicators_always=self.p["chaos_indicators_always"])
         band = None
         if self.map is not None and self.map.model == m.model and self.map.mesh == name:
             speed, rate = speed_trend(a["pinion_speed"], w.sample_period)
@@ -202,6 +203,7 @@ class MeshAnalyzer(Node):
             f"{name}.verdict": wa.verdict_reason, f"{name}.regime": REGIME_NAMES[wa.contact_regime],
             f"{name}.poincare_period": wa.poincare_period, f"{name}.zero_one_k": wa.zero_one_test_k,
             f"{name}.lyapunov_1_per_s": wa.largest_lyapunov_exponent,
+            f"{name}.section_samples": wa.section_sample_count, f"{name}.converged": wa.converged,
             f"{name}.analysis_ms": 1e3 * m.analysis_s, f"{name}.analysis_fraction_of_hop": m.analysis_s / self.p["hop"],
             f"{name}.windows": m.analyses, f"{name}.gaps": m.window.gaps,
             f"{name}.dropped_samples": m.window.dropped_samples, f"{name}.rejected_blocks": m.rejected,

@@ -44,6 +44,14 @@ float64[] dominant_amplitudes   # single-sided amplitude of the DTE at that freq
 float64 largest_lyapunov_exponent  # largest Lyapunov exponent of the response, 1/s (> 0 suggests chaos)
 float64 zero_one_test_k            # K of the Gottwald-Melbourne 0-1 test for chaos, dimensionless, ~0 regular, ~1 chaotic
 uint32 poincare_period             # period of the once-per-mesh-cycle Poincare map, in mesh cycles (1 = period-1 motion); 0 = not periodic (quasi-periodic or chaotic)
+# The three above come from section_sample_count once-per-mesh-cycle Poincare samples (the window's and,
+# at a settled speed, the previous windows' at that speed); the verdict is given only when the same
+# indicators from the newest half of them agree (doubling the data changed K by < 0.1, the exponent
+# within its spread of 25 %, the period not at all); otherwise VERDICT_UNKNOWN, "unknown (too short)".
+uint32 section_sample_count        # Poincare samples the indicators were computed from, count
+float64 zero_one_test_k_half       # K from the newest half of them, dimensionless (NaN: not computed)
+float64 largest_lyapunov_exponent_half  # largest Lyapunov exponent from the newest half, 1/s (NaN: not computed)
+uint32 poincare_period_half        # Poincare period from the newest half, in mesh cycles (0 = not periodic)
 
 # Contact.
 uint8 contact_regime          # one of REGIME_*
