@@ -395,3 +395,36 @@ def test_model_file_agrees_with_the_paper():
     c = {m["name"]: m["damping"]["coefficient"] for m in torque["meshes"]}
     assert c["first"] == pytest.approx(2 * XI * math.sqrt(K01 * I_M * I_4 / (R1 ** 2 * I_4 + R4 ** 2 * I_M)), rel=1e-5)
     assert c["second"] == pytest.approx(2 * XI * math.sqrt(K02 * I_M * I_3 / (R2 ** 2 * I_3 + R3 ** 2 * I_M)), rel=1e-5)
+
+
+@pytest.mark.parametrize("option, sign", [("as_printed", -1.0), ("consistent", 1.0)])
+def test_axial_error_sign_option(option, sign):
+    """d_x = x1 - x4 - tan(b_b) (r1 th_m + y1 - r4 th4 - y4) + sign e sin(b_b) e(Phi)/e: as printed (-,
+    the default) or consistent with d_y (+: d_x = x1 - x4 - tan(b_b) d_y), on a running model's samples."""
+    data = _data()
+    for m in data["meshes"]:
+        m["axial_error"] = option
+    model = _compile(data)
+    sim = Simulator(model, RK4(2e-6), sample_period=2e-6)
+    st = sim.initial_state()
+    blk = sim.advance(st, 2e-4)
+    ms, ax = blk.mesh("first"), blk.mesh("first", "axial")
+    t = math.tan(BETA_B)
+    e = 5e-6 * np.sin(ms.mesh_phase)                      # e sin(Phi), the table's static error
+    kinematic = ms.dte + math.cos(BETA_B) * e             # r1 th_m + y1 - r4 th4 - y4
+    expected = blk.dof("gear1.x") - blk.dof("gear4.x") - t * kinematic + sign * math.sin(BETA_B) * e
+    assert np.max(np.abs(ax.dte - expected)) < 1e-9 * np.max(np.abs(ax.dte))
+    if option == "consistent":
+        assert np.allclose(ax.dte, blk.dof("gear1.x") - blk.dof("gear4.x") - t * ms.dte, rtol=0, atol=1e-15)
+
+
+def test_axial_error_is_refused_where_there_is_no_axial_line():
+    from gear_dynamics.errors import ConfigError
+    data = _data()
+    data["meshes"][0]["coupling"] = "bending_torsion"
+    with pytest.raises(ConfigError, match="axial_error"):
+        _compile(data)
+    data = _data()
+    data["meshes"][0]["axial_error"] = "minus"
+    with pytest.raises(ConfigError, match="axial_error"):
+        _compile(data)

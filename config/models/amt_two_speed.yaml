@@ -32,6 +32,7 @@ meshes:
     teeth_pinion: 17
     teeth_gear: 48
     helix_angle_deg: 16.10491905    # base helix: atan(tan 17.08 deg x cos 20 deg), see the doc
+    axial_error: as_printed         # the paper's "- e sin(b_b)" in d_x; "consistent": + e sin(b_b) (see the doc)
     stiffness: {mean: 2.229e+8, harmonics: [{order: 1, amplitude: 0.82e+8}]}
     transmission_error: {harmonics: [{order: 1, amplitude: 5.0e-6, phase_rad: -1.5707963267948966}]}  # e sin(Phi)
     backlash_half: 1.0e-5
@@ -45,6 +46,7 @@ meshes:
     teeth_pinion: 23
     teeth_gear: 42
     helix_angle_deg: 16.10491905
+    axial_error: as_printed
     stiffness: {mean: 2.246e+8, harmonics: [{order: 1, amplitude: 0.80e+8}]}
     transmission_error: {harmonics: [{order: 1, amplitude: 5.0e-6, phase_rad: -1.5707963267948966}]}
     backlash_half: 1.0e-5
@@ -79,7 +81,8 @@ loads:
     type: road_load
     vehicle: {mass_kg: 1500.0, rolling_resistance: 0.012, drag_coefficient: 0.29, frontal_area_m2: 2.2,
               tyre_radius_m: 0.30, air_density_kg_m3: 1.2255319, efficiency: 0.95, ratio: 3.6}
-  # spin loss of the idler on its needle bearing (chosen, 0.1 N m): gives it a flank to rest on
+  # spin loss of the idler on its needle bearing (chosen, 0.1 N m; not in the paper, whose model
+  # has none: `reproduce amt-two-speed` sets it to 0 and shows 0.1 as a variant): gives it a flank to rest on
   - {name: idler_drag, dof: gear3.theta, type: road_load, C0: 0.1, C1: 0.0}
 drives:
   # motor torque (N m); default: the steady torque at 6000 rpm, T_f(222.54 rad/s) r1/r4 + 0.1 r2/r3

@@ -16,6 +16,16 @@ AMT_PAPER_PEAKS = {   # the paper's table: (xi, k01) -> [(omega, max U_y1)]
     (0.08, 4e8): [(0.2713, 2.91), (0.4962, 3.34), (0.7025, 2.21)],
 }
 AMT_PAPER_UY2 = {0.04: 0.5182, 0.08: 0.6458, 0.158: 0.7931}
+# The paper's model has no idler drag: the model file's 0.1 N m on gear 3 (chosen, a flank for the idler
+# to rest on) is set to 0 here and shown as a variant; the axial mesh error's sign (types.AxialError) as
+# printed ("- e sin(b_b)") and consistent with the transverse line ("+ e sin(b_b)")
+NO_DRAG = (("loads[idler_drag].C0", 0.0),)
+CONSISTENT = (("meshes[first].axial_error", "consistent"), ("meshes[second].axial_error", "consistent"))
+UY2_VARIANTS = (("paper's model: no idler drag, d_x as printed", NO_DRAG),
+                ("no idler drag, d_x consistent (+ e sin b_b)", NO_DRAG + CONSISTENT),
+                ("idler drag {drag:g} N m (the model file), d_x as printed", ()),
+                ("idler drag {drag:g} N m, d_x consistent", CONSISTENT))
+MAX_RECORD_PERIODS = 800      # the base sweep doubles a point's record while its verdict has not converged
 
 
 SHAFT_FACTORS = (0.5, 1.0, 2.0)
@@ -63,13 +73,14 @@ def run(out: Path, client, progress, quick) -> Report:
     step = 0.05 if quick else 0.02
     omegas = np.round(np.arange(0.10, 1.0 + 1e-9, step), 4)
 
-    def sweep(k, xi, direction="forward", mesh=None, values=None, carry=True, shafts=1.0):
+    def sweep(k, xi, direction="forward", mesh=None, values=None, carry=True, shafts=1.0, variant=NO_DRAG,
+              max_record=0):
         vals = motor(omegas if values is None else values, k)
-        ov = speed + (("meshes[first].stiffness.mean", k), ("meshes[first].damping.coefficient",
-                                                             c01 * xi / xi0 * math.sqrt(k / k01)))
+        ov = speed + variant + (("meshes[first].stiffness.mean", k),
+                                ("meshes[first].damping.coefficient", c01 * xi / xi0 * math.sqrt(k / k01)))
         ov += _shafts_scaled(data, shafts) if shafts != 1.0 else ()
         st = SweepSettings("drives[motor].value", vals, direction, carry, 300, 100, 64, mesh=mesh, overrides=ov,
-                           max_dt=max_dt)
+                           max_dt=max_dt, max_record_periods=max_record)
         return run_sweep(data, source, st, client=client, progress=progress)
 
     def u_y(res, sign, k):
@@ -77,7 +88,10 @@ def run(out: Path, client, progress, quick) -> Report:
         om = np.array([p.value * z1 / w0(k) for p in pts])
         return om, np.array([p.dte_max / b for p in pts]), np.array([p.dte_min / b for p in pts]), pts
 
-    base = sweep(k01, 0.08, "both")
+    drag = float(next(ld for ld in data["loads"] if ld["name"] == "idler_drag")["C0"])
+    cb = math.cos(math.radians(float(data["meshes"][1]["helix_angle_deg"])))
+    e_te = float(data["meshes"][1]["transmission_error"]["harmonics"][0]["amplitude"])
+    base = sweep(k01, 0.08, "both", max_record=MAX_RECORD_PERIODS)
     plot_bifurcation(base, out / "amt_two_speed_first.png", xscale=z1 / w0(k01), xlabel="omega = z1 w_m / w0",
                      title="amt_two_speed: loaded pair (first), DTE (m) over omega, up and down")
     rep.figures.append("amt_two_speed_first.png")
@@ -86,6 +100,8 @@ def run(out: Path, client, progress, quick) -> Report:
     sep_up = [p.contact_fraction[1] + p.contact_fraction[2] > 0 for p in pts]
     chaos_up = [p.verdict == 2 for p in pts]
     chaos_down = [p.verdict == 2 for p in ptsd]
+    unknown_up, unknown_down = [p.verdict == 0 for p in pts], [p.verdict == 0 for p in ptsd]
+    longest = max(p.record_periods for p in pts + ptsd)
     periods = sorted({p.period for p in pts})
 
     # peak table: xi and k01 variants (forward sweeps)
@@ -103,9 +119,17 @@ def run(out: Path, client, progress, quick) -> Report:
     lost = [o for o, p in zip(of, pf) if p.contact_fraction[1] + p.contact_fraction[2] > 0]
     graze_at = f"{lost[0]:.4f}" if lost else f"none in {fine[0]:.3f}-{fine[-1]:.3f}"
 
-    # unloaded pair's U_y2 maxima
-    uy2 = sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False)
-    o2, m2, _, _ = u_y(uy2, 1, k01)
+    # the loaded pair's peaks with the consistent axial error
+    o_c, mx_c, _, _ = u_y(sweep(k01, 0.08, variant=NO_DRAG + CONSISTENT), 1, k01)
+    peaks_consistent = _peaks(o_c, mx_c)
+
+    # unloaded pair's U_y2 maxima, the paper's model and the variants
+    uy2_variants = []
+    for label, variant in UY2_VARIANTS:
+        res = sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False, variant=variant)
+        o2v, m2v, _, p2v = u_y(res, 1, k01)
+        uy2_variants.append((label.format(drag=drag), m2v, [p.contact_fraction[1] for p in p2v]))
+    o2, m2 = o2v, uy2_variants[0][1]
 
     # the chosen shafts: every shaft's stiffness and damping matrix scaled (the paper gives no shaft data)
     shaft_rows = []
@@ -120,19 +144,45 @@ def run(out: Path, client, progress, quick) -> Report:
                              for f, pk, lo, u2 in shaft_rows]
 
     rep.numbers.update({"w0_rad_s": w0(k01), "peaks": [(r[0], r[1], r[3]) for r in rows],
-                        "grazing": graze_at, "u_y2": list(zip(o2.tolist(), m2.tolist()))})
+                        "peaks_consistent_axial_error": peaks_consistent,
+                        "grazing": graze_at, "u_y2": list(zip(o2.tolist(), m2.tolist())),
+                        "u_y2_variants": [{"model": lb, "u_y2": list(m), "separated": sep}
+                                          for lb, m, sep in uy2_variants]})
     big = [max((u for _, u in ours), default=math.nan) for _, _, _, ours in rows]
     peak_rows = "\n".join(
         f"| xi = {xi:g}, k01 = {k:.4g} N/m | " + ", ".join(f"{o:.4f}: {u:.2f}" for o, u in paper) + " | "
         + (", ".join(f"{o:.3f}: {u:.2f}" for o, u in ours) or "no interior maximum") + " |"
         for xi, k, paper, ours in rows)
-    uy2_rows = "\n".join(f"| {o:.3f} | {AMT_PAPER_UY2[round(o, 3)]:.4f} | {u:.4f} |" for o, u in zip(o2, m2))
+    uy2_rows = "\n".join(
+        f"| {o:.3f} | {AMT_PAPER_UY2[round(o, 3)]:.4f} | "
+        + " | ".join(f"{m[i]:.4f} ({100 * sep[i]:.0f} %)" for _, m, sep in uy2_variants) + " |"
+        for i, o in enumerate(o2))
+    uy2_head = " | ".join(lb for lb, _, _ in uy2_variants)
+    paper_uy2 = np.array(list(AMT_PAPER_UY2.values()))
+    uy2_err = ", ".join(f"{100 * (u / p - 1):+.0f} %" for u, p in zip(m2, paper_uy2))
+    rep.add("The model: the paper's, and the two variants", f"""
+What is the paper's: the structure, the parameter table, the two dynamic mesh errors and the road-load law
+(docs/models/amt_two_speed.md). What is chosen: the shafts (the paper gives no shaft data), the vehicle and
+the support damping. The paper's model has **no idler drag** on gear 3, so every study below runs without
+it (`loads[idler_drag].C0 = 0`); the model file's {drag:g} N m (chosen there to give the idler a flank to
+rest on) is shown as a variant for U_y2, where it matters.
+
+**The paper's axial mesh error.** The paper prints d_x = x_p - x_g - tan(b_b) (r_p theta_m + y_p - r_g theta_g
+- y_g) **- e sin(b_b)** beside d_y = r_p theta_m + y_p - r_g theta_g - y_g - e cos(b_b). Consistent with d_y
+the axial deflection is x_p - x_g - tan(b_b) d_y, i.e. **+ e sin(b_b)**: the printed sign shifts the axial
+dead zone by 2 e sin(b_b), its full half-width b sin(b_b) at the paper's e = 0.5 b, so the two lines
+disagree on contact. The model takes the sign as a mesh option (`axial_error: as_printed`, the default and
+the paper's print; `consistent`); both results are shown below.
+""")
     rep.add("The U_y1 bifurcation over omega, peaks, grazing (loaded pair 1-4)", f"""
 omega = z1 w_m / w0 with w0 = sqrt(k01 (r1^2 / I_m + r4^2 / I_4)) = {w0(k01):.1f} rad/s (the paper's k0 / m_e of
 its damping formula; the paper does not say which natural frequency it uses), U_y1 = DTE / b with
-b = {b:g} m. Motor speed prescribed (`drives[motor].mode = speed`), omega {omegas[0]:g}-{omegas[-1]:g} every
-{step:g}, 300 mesh periods of transient and 100 recorded, RK4 with at least 64 steps per mesh period and
-dt <= {max_dt:g} s, state carried up and down.
+b = {b:g} m. The paper's model (no idler drag, d_x as printed). Motor speed prescribed
+(`drives[motor].mode = speed`), omega {omegas[0]:g}-{omegas[-1]:g} every {step:g}, 300 mesh periods of
+transient and 100 recorded, RK4 with at least 64 steps per mesh period and dt <= {max_dt:g} s, state
+carried up and down. Verdicts only where they converged (docs/analysis.md): a point whose period, 0-1 K or
+Lyapunov exponent changed when its data doubled is recorded again as long (up to {MAX_RECORD_PERIODS}
+mesh periods; the longest here: {longest}), and is "unknown" if it never settles.
 
 Max U_y1 at the peaks (omega: max U_y1):
 
@@ -146,6 +196,10 @@ Max U_y1 at the peaks (omega: max U_y1):
 | contact loss, increasing omega | | {fmt_bands(bands(om, sep_up), '', 3)} |
 | chaotic verdicts, increasing / decreasing | chaos after the grazing and past the 0.2528 peak | {
 fmt_bands(bands(om, chaos_up), '', 3)} / {fmt_bands(bands(omd, chaos_down), '', 3)} |
+| unknown (not converged in {MAX_RECORD_PERIODS} periods), increasing / decreasing | | {
+fmt_bands(bands(om, unknown_up), '', 3)} / {fmt_bands(bands(omd, unknown_down), '', 3)} |
+| peaks with d_x consistent (+ e sin b_b) | | {", ".join(f"{o:.3f}: {u:.2f}" for o, u in peaks_consistent)
+                                                or "no interior maximum"} |
 | Poincare periods (increasing) | 1, 2, multi-period near 0.76-0.78 | {periods} (17: once a revolution) |
 
 ![first](amt_two_speed_first.png)
@@ -179,14 +233,24 @@ the shafts place the peaks, which is why the peak table above cannot be matched 
 shaft data. The unloaded pair's U_y2 maxima move with them too.
 """)
     rep.add("The unloaded pair's U_y2 (pair 2-3)", f"""
-Independent points (rigid rolling at each speed), same settings, mesh `second`:
+Independent points (rigid rolling at each speed), same settings, mesh `second`; max U_y2 and, in brackets,
+the fraction of the recorded time pair 2-3's transverse line is separated:
 
-| omega | paper max U_y2 | ours |
-|---|---|---|
+| omega | paper max U_y2 | {uy2_head} |
+|---|---|{"---|" * len(uy2_variants)}
 {uy2_rows}
 
-The same size as the paper's; the paper's values rise with speed, ours {"rise" if np.all(np.diff(m2) > 0) else
-"do not rise monotonically"} (at the lowest speed the idler's free flight across its backlash dominates:
-it is separated most of the time, which a single maximum does not show).
+With the paper's model the maxima differ from the paper's by {uy2_err}; they
+{"rise" if np.all(np.diff(m2) > 0) else "do not rise monotonically"} with speed (the paper's do). The
+idler drag is what made them large (issue 17): with {drag:g} N m the idler is held against a flank and
+rattles off it. Without it pair 2-3's transverse line never touches here (separated
+{100 * min(uy2_variants[0][2]):.0f} % of the recorded time; contact needs U_y2 > cos b_b = {cb:.3f}), so U_y2
+is the pair's free relative motion: the static error (e cos b_b = {e_te / b * cb:.2f} b) and the translations
+the loaded pair drives through the shafts. The paper's maxima are below cos b_b too, so (if its U_y2 is
+d_y / b, as here) its pair did not touch either. What sets that free motion here, measured: the chosen
+shafts, x0.5 / x2 give {" / ".join(", ".join(f"{u:.3f}" for u in u2) for f, _, _, u2 in shaft_rows if f != 1.0)}
+(the table above, the paper's model), and the axial error's sign (the consistent sign lowers it). Neither
+factor reaches the paper's values; the paper's shafts are not published, so the residual is not
+resolved further here.
 """)
     return rep

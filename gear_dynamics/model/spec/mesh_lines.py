@@ -15,7 +15,7 @@ import numpy as np
 
 from gear_dynamics.model.fields import Section
 from gear_dynamics.model.fourier import FourierSeries, parse_series_value
-from gear_dynamics.model.spec.types import DteForm, MeshCoupling, MeshLine, MeshType, Term
+from gear_dynamics.model.spec.types import AxialError, DteForm, MeshCoupling, MeshLine, MeshType, Term
 
 # a contact radius series is checked positive on this many points per harmonic of the mesh period
 _RADIUS_CHECK_POINTS_PER_HARMONIC = 64
@@ -56,6 +56,8 @@ def geometric_lines(sec: Section, mtype: MeshType, pinion: str, gear: str, th_p:
     if coupling in (MeshCoupling.BENDING_TORSION, MeshCoupling.BENDING_TORSION_AXIAL):
         transverse += [Term(ref.body_axis(sec, "pinion", pinion, "y"), FourierSeries(1.0)),
                        Term(ref.body_axis(sec, "gear", gear, "y"), FourierSeries(-1.0))]
+    if sec.has("axial_error") and coupling != MeshCoupling.BENDING_TORSION_AXIAL:
+        raise sec.error("axial_error", sec.raw("axial_error"), "only with coupling: bending_torsion_axial")
     if coupling != MeshCoupling.BENDING_TORSION_AXIAL or beta == 0.0:
         # One line along the (normal) line of action; for a helical pair the
         # transverse motion projects onto it with cos(beta_b).
@@ -63,14 +65,17 @@ def geometric_lines(sec: Section, mtype: MeshType, pinion: str, gear: str, th_p:
         terms = tuple(Term(t.dof, t.coefficient.scaled(c)) for t in transverse)
         return (MeshLine("line_of_action", terms, backlash_half=1.0),)
     # AMT paper: transverse and axial dynamic mesh errors
-    #   d_y = r1 th1 + y1 - r4 th4 - y4 - e cos(b),  d_x = x1 - x4 - tan(b) (r1 th1 + y1 - r4 th4 - y4) - e sin(b)
-    # with stiffness projections k cos(b), k sin(b) and dead zones b cos(b), b sin(b).
+    #   d_y = r1 th1 + y1 - r4 th4 - y4 - e cos(b),  d_x = x1 - x4 - tan(b) (r1 th1 + y1 - r4 th4 - y4) -/+ e sin(b)
+    # with stiffness projections k cos(b), k sin(b) and dead zones b cos(b), b sin(b). The paper prints
+    # "- e sin(b)" (axial_error: as_printed, the default); "+ e sin(b)" = x1 - x4 - tan(b) d_y is the sign
+    # consistent with d_y (axial_error: consistent; types.AxialError).
     tb, cb, sb = math.tan(beta), math.cos(beta), math.sin(beta)
+    axial_te = sb if sec.choice("axial_error", AxialError, AxialError.AS_PRINTED) == AxialError.AS_PRINTED else -sb
     axial = [Term(ref.body_axis(sec, "pinion", pinion, "x"), FourierSeries(1.0)),
              Term(ref.body_axis(sec, "gear", gear, "x"), FourierSeries(-1.0))]
     axial += [Term(t.dof, t.coefficient.scaled(-tb)) for t in transverse]
     return (MeshLine("transverse", tuple(transverse), stiffness_factor=cb, te_factor=cb, backlash_half=cb),
-            MeshLine("axial", tuple(axial), stiffness_factor=sb, te_factor=sb, backlash_half=sb))
+            MeshLine("axial", tuple(axial), stiffness_factor=sb, te_factor=axial_te, backlash_half=sb))
 
 
 def resolve_line(sec: Section, line: MeshLine, stiffness: FourierSeries, backlash: float,

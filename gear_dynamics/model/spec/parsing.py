@@ -47,7 +47,7 @@ _PAIR = {"pinion", "gear", "teeth_pinion", "teeth_gear", "pinion_rotation", "gea
 MESH_KEYS = {
     MeshType.SPUR: _MESH_COMMON | _PAIR | {"base_radius_pinion", "base_radius_gear", "coupling"},
     MeshType.HELICAL: _MESH_COMMON | _PAIR | {"base_radius_pinion", "base_radius_gear", "coupling",
-                                              "helix_angle_deg"},
+                                              "helix_angle_deg", "axial_error"},
     MeshType.HYPOID: _MESH_COMMON | _PAIR | {"dte_form", "contact_radius_pinion", "contact_radius_gear"},
     MeshType.GENERIC: _MESH_COMMON | {"pinion", "gear", "teeth_pinion", "teeth_gear", "lines"},
 }

@@ -60,6 +60,18 @@ class MeshCoupling(StrEnum):
     BENDING_TORSION_AXIAL = "bending_torsion_axial"
 
 
+class AxialError(StrEnum):
+    """Sign of the static error in a helical pair's axial mesh deflection (bending_torsion_axial).
+
+    The AMT paper prints d_x = x_p - x_g - tan(b) (r_p th_p + y_p - r_g th_g - y_g) - e sin(b) beside
+    d_y = r_p th_p + y_p - r_g th_g - y_g - e cos(b). Consistent with d_y the axial deflection is
+    x_p - x_g - tan(b) d_y = ... + e sin(b): the printed sign shifts the axial dead zone by 2 e sin(b),
+    so the two lines disagree on contact (e = 0.5 b in the paper's table).
+    """
+    AS_PRINTED = "as_printed"       # - e sin(b_b), the paper's print
+    CONSISTENT = "consistent"       # + e sin(b_b) = -tan(b_b) x (- e cos(b_b))
+
+
 class DteForm(StrEnum):
     CONVENTIONAL = "conventional"   # DTE from the displacements (hypoid paper eq. 9)
     INTEGRAL = "integral"           # DTE integrated from the velocities (eq. 5): one extra state
