@@ -113,15 +113,17 @@ def run_cli(*args):
 
 def test_cli_writes_a_map_that_classifies_like_analyze_window(tmp_path):
     """Three speeds of amt_two_speed: the bands carry the verdicts analyze_window gives at those speeds
-    (the default map's 2700 rpm point is chaotic, 6000 rpm is period-17 without impact)."""
+    (the default map's 2700 rpm point is chaotic, 6000 rpm is period-17 without impact). The window
+    is 1.2 s: the chaos verdict needs converged indicators, and at 2700 rpm 0.3 s (229 mesh cycles:
+    K 0.92 from the newest half, 0.77 from all) and 0.6 s give "unknown (too short)"."""
     out = tmp_path / "amt.yaml"
     r = run_cli("stability-map", "amt_two_speed", "--speeds-rpm", "2700:6000:2", "--mesh", "first",
-                "--output", str(out), "--discard", "0.2", "--window", "0.3", "--quiet")
+                "--output", str(out), "--discard", "0.2", "--window", "1.2", "--quiet")
     assert r.returncode == 0, r.stderr
     m = read_stability_map(out)
     assert [(b.regime, b.verdict, b.period) for b in m.bands] == [("SSI", "unstable", 0), ("NI", "stable", 17)]
     assert m.bands[0].low == pytest.approx(2700 * RPM) and m.bands[0].high == pytest.approx(4350 * RPM)
-    assert "--discard 0.2 --window 0.3" in m.generated_by
+    assert "--discard 0.2 --window 1.2" in m.generated_by
     assert "2700-4350 rpm" in r.stdout
 
 
