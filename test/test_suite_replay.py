@@ -21,7 +21,6 @@ import pytest
 from ros_processes import NodeProcess, node_env
 from suite_harness import Probe
 
-from gear_dynamics.analysis.section_history import CAPACITY
 from gear_dynamics.io.bag import BagReader, BagWriter
 
 pytestmark = pytest.mark.slow
@@ -117,10 +116,9 @@ def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
         for f in ("dominant_orders", "dominant_frequencies", "dominant_amplitudes"):
             assert len(getattr(a, f)) == len(getattr(r, f)) and all(
                 _same(x, y) for x, y in zip(getattr(a, f), getattr(r, f))), f
-        # equal counts below the history's capacity: both reset it at the same window, so the same samples
-        # (full histories may have recomputed their indicators at different windows: stream_analysis.py)
-        if a.section_sample_count == r.section_sample_count < CAPACITY and \
-                "settling" not in a.verdict_reason + r.verdict_reason:
+        # equal counts: both reset the history at the same window (the same samples, the same schedule),
+        # or both are full (recomputed on a schedule of stream time: stream_analysis.py)
+        if a.section_sample_count == r.section_sample_count and "settling" not in a.verdict_reason + r.verdict_reason:
             settled += 1
             for f in INDICATORS:
                 assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f))

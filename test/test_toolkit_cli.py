@@ -66,6 +66,10 @@ def test_chaos_on_a_period_two_response_with_phase_and_contacts(tmp_path, capsys
     assert s["contact_regime"] == "SSI" and 0 < s["separated_fraction"] < 0.5
     assert s["broadband_index"] < 0.05
     assert s["verdict"] == "stable"
+    # the verdict's data: the period from all 400 section samples and from the newest 200
+    c = s["convergence"]
+    assert c["converged"] and c["period"] == [2, 2] and c["section_samples"] in (399, 400)
+    assert c["zero_one_k"] == [None, None]           # not needed for a repeating section
 
 
 def test_chaos_reads_a_mesh_state_topic_from_a_bag(tmp_path, capsys):

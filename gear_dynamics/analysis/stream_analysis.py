@@ -9,8 +9,11 @@ operating point, not only the window's few hundred. nodes/mesh_analyzer.py keeps
 Cost: the indicators of a full history (4096 samples, and of its newest half) take ~0.1 s of CPU
 here, half the analyzer's 0.2 s hop; they change slowly once the history is long, so they are
 computed again only when the history has grown by RECOMPUTE_FRACTION since they were (every window
-while it is short, every ~4th at the demo's 4366 rpm once it is full); in between a window reports the
-last ones, whose ``section_sample_count`` says from how many samples they came.
+while it is short), and once it is full, in the first window that ends in a new RECOMPUTE_S interval
+of stream time (every 4th window at the 0.2 s hop); in between a window reports the last ones,
+whose ``section_sample_count`` says from how many samples they came. The full history's schedule
+is stream time, not the history's age, so two analyzers of one stream that started at different
+times (a live run and a replay) report the same indicators once both histories are full.
 """
 from __future__ import annotations
 
@@ -21,13 +24,14 @@ from gear_dynamics.analysis.section_history import CAPACITY, SectionHistory
 from gear_dynamics.analysis.window_analysis import SETTLE_S, ZERO_ONE_C_COUNT, WindowAnalysis, analyze_window
 
 RECOMPUTE_FRACTION = 0.25      # new section samples, as a fraction of the history, before recomputing
+RECOMPUTE_NS = 800_000_000     # a full history: recomputed once per this much stream time, ns
 
 
 class StreamAnalysis:
     def __init__(self, capacity: int = CAPACITY):
         self.steady = SteadyTracker()
         self.history = SectionHistory(capacity)
-        self._cached = None            # (history.added when computed, chaos option, Convergence)
+        self._cached = None            # (history.added, window end interval, chaos option, Convergence)
 
     def reset(self) -> None:
         """The stream broke (gap, restart, new sample period): the speed may have changed meanwhile."""
@@ -45,14 +49,16 @@ class StreamAnalysis:
             self._cached = None
         c_count = options.get("zero_one_c_count", ZERO_ONE_C_COUNT)
 
+        interval = (w.stamp_ns + round(len(w) * w.sample_period * 1e9)) // RECOMPUTE_NS
+
         def indicators(sec, scale, cycle_period, chaos):
             obs = self.history.extend(w.first_index, len(w), sec.index, sec.dte)
-            added = self.history.added
-            cached = self._cached
-            if (cached is None or cached[1] != chaos or added < cached[0]
-                    or added - cached[0] >= RECOMPUTE_FRACTION * len(obs)):
-                self._cached = (added, chaos, check_convergence(obs, scale, cycle_period, chaos, c_count))
-            return self._cached[2]
+            added, full = self.history.added, len(obs) == self.history.capacity
+            c = self._cached
+            if c is None or c[2] != chaos or added < c[0] or (
+                    interval != c[1] if full else added - c[0] >= RECOMPUTE_FRACTION * len(obs)):
+                self._cached = (added, interval, chaos, check_convergence(obs, scale, cycle_period, chaos, c_count))
+            return self._cached[3]
 
         return analyze_window(a["dte"], a["dte_rate"], a["mesh_force"], a["pinion_speed"], a["mesh_phase"],
                               a["contact_state"], w.sample_period, settled_s=settled_s, indicators=indicators,

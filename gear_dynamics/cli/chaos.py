@@ -174,6 +174,12 @@ def run(args) -> int:
         from gear_dynamics.analysis.sweep import VERDICTS
         summary["verdict"] = VERDICTS.get(window.verdict, "unknown")
         summary["verdict_reason"] = window.verdict_reason
+        summary["convergence"] = {"section_samples": int(window.section_sample_count),
+                                  "converged": bool(window.converged),
+                                  "period": [int(window.poincare_period), int(window.poincare_period_half)],
+                                  "zero_one_k": [_finite(window.zero_one_test_k), _finite(window.zero_one_test_k_half)],
+                                  "lyapunov": [_finite(window.largest_lyapunov_exponent),
+                                               _finite(window.largest_lyapunov_exponent_half)]}
     period = ind["poincare_period"]
     broadband = ind["broadband_index"]
     lines = [f"{source}: {ind['samples']} samples, sample period {ind['sample_period']:.6g}",
@@ -186,6 +192,17 @@ def run(args) -> int:
                      f"(separated {100 * ind['separated_fraction']:.1f} %, "
                      f"back side {100 * ind['back_side_fraction']:.1f} %)")
     if window is not None:
+        c = summary["convergence"]
+        k, lam = (" / ".join("n/a" if v is None else f"{v:{f}}" for v in c[key])
+                  for key, f in (("zero_one_k", ".3f"), ("lyapunov", "+.4g")))
+        lines.append(f"  verdict's data     {c['section_samples']} section samples; all / newest half: period "
+                     f"{c['period'][0]} / {c['period'][1]}, K {k}, lambda {lam}; "
+                     f"{'converged' if c['converged'] else 'not converged'}")
         lines.append(f"  verdict            {summary['verdict']}: {summary['verdict_reason']}")
     emit(args, summary, lines)
     return 0
+
+
+def _finite(v: float):
+    """v, or None (JSON null) where it was not computed (NaN)."""
+    return float(v) if math.isfinite(v) else None
