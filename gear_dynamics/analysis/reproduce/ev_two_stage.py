@@ -110,6 +110,9 @@ side; `multiscale.paper_form` keeps that form for comparison) and its stability 
     return rep
 
 
+# table 2's sweeps double a point's record while its verdict has not converged, up to this many periods
+# (issue 17: at w_e 0.26 / 0.50 of the first pair 100 samples read K 0.98 / 0.93, 1600 / 800 periods K 0.04 / 0.17)
+EV_MAX_RECORD_PERIODS = 1600
 # the model file's rigid-rolling rotor speed V_REF is for w_e = W_REF; another w_e scales it
 W_REF, V_REF = 0.26, 0.013
 STEPS_STAGE1 = 384       # RK4 steps per stage-1 mesh period: the model file's solver setting
@@ -190,7 +193,7 @@ def _ev_table2(rep, data, source, out, client, progress, quick):
     for pair, mesh, ws, spans in pairs:
         steps = _steps_per_period(mesh, ratio)
         st = SweepSettings("drives[motor].value", tuple(float(w) * V_REF / W_REF for w in ws), "both", True, 300,
-                           100, steps, mesh=mesh, overrides=speed)
+                           100, steps, mesh=mesh, overrides=speed, max_record_periods=EV_MAX_RECORD_PERIODS)
         res = run_sweep(data, source, st, client=client, progress=progress)
         name = "ev_two_stage_table2" + ("" if pair == "first" else "_pair2")
         plot_bifurcation(res, out / f"{name}.png", xscale=W_REF / V_REF, xlabel="w_e (stage-1 mesh)",
@@ -232,7 +235,9 @@ from, which a table of one verdict per speed cannot show.
     rep.add("Table 2, both pairs (30-DOF model)", f"""
 Two forms of `ev_two_stage`, each swept over w_e every {step:g} (first pair {ws1[0]:.2f}-{ws1[-1]:.2f},
 second pair {ws2[0]:.2f}-{ws2[-1]:.2f}), 384 RK4 steps per stage-1 mesh period (the model's solver
-setting, for both pairs), 300 periods of the pair's mesh as transient and 100 recorded, state carried
+setting, for both pairs), 300 periods of the pair's mesh as transient and 100 recorded, recorded again as
+long while the verdict has not converged (its period, 0-1 K or Lyapunov exponent changed when the data
+doubled; up to {EV_MAX_RECORD_PERIODS} periods, else "unknown": docs/analysis.md), state carried
 up and down; per point the verdict, the Poincare period (in the pair's own mesh cycles: for the first
 pair the stage-2 mesh runs at w/3, so a regular response is period 3), 0-1 K (up / down) and the
 fraction of time the pair's teeth leave the drive flank.
@@ -487,6 +492,7 @@ def _ev_time_periodic_sweep(data, source, ws, ratio, mesh, steps, client, progre
     for m in timed["meshes"]:
         m["phase"] = {"frequency": 1.0}                    # set per point: the parameter and its link
     st = SweepSettings("meshes[stage1].phase.frequency", tuple(float(w) for w in ws), "both", True, 300, 100, steps,
-                       mesh=mesh, linked=(("meshes[stage2].phase.frequency", (0.0, 10.0), (0.0, 10.0 * ratio)),))
+                       mesh=mesh, linked=(("meshes[stage2].phase.frequency", (0.0, 10.0), (0.0, 10.0 * ratio)),),
+                       max_record_periods=EV_MAX_RECORD_PERIODS)
     return run_sweep(timed, source, st, client=client, progress=progress)
 
