@@ -98,3 +98,38 @@ def test_the_papers_claims_are_tested_on_the_numbers():
     # Fig. 17: a 3 % change of the maximum is "barely", 6 % is not
     assert studies["17"].claims[0][1]([row(200), row(206, window=True)], {})
     assert not studies["17"].claims[0][1]([row(200), row(212, window=True)], {})
+
+
+# ------------------------------------------------------------------ the fit of the unknowns (hypoid_fit.py)
+
+def test_fit_scaling_keeps_the_natural_frequency_and_sets_the_damping():
+    from gear_dynamics.analysis.reproduce.hypoid_fit import scaled
+    data, source = model_data("hypoid_axle")
+    k0 = float(data["meshes"][0]["stiffness"]["mean"])
+    d = scaled(data, 2.5, 0.03)
+    assert H._natural_frequency(d, source, 2.5 * k0) == pytest.approx(H._natural_frequency(data, source, k0),
+                                                                         rel=1e-12)
+    assert d["meshes"][0]["damping"] == {"ratio": 0.03} and data["meshes"][0]["damping"] == {"ratio": 0.05}
+    assert d["meshes"][0]["stiffness"]["harmonics"][0]["sin"] == pytest.approx(
+        2.5 * data["meshes"][0]["stiffness"]["harmonics"][0]["sin"])
+
+
+def test_fit_picks_the_nearest_band_that_keeps_the_operating_point_off_the_backlash(monkeypatch):
+    """Synthetic sweeps: the set with the nearest band but the DTE below b at 62.5 km/h is refused."""
+    import gear_dynamics.analysis.reproduce.hypoid_fit as F
+    bands_by = {(2.0, 0.03): [(59.0, 94.0)], (2.5, 0.03): [(60.0, 93.0)], (3.0, 0.03): [(50.0, 99.0)]}
+    dte_min = {2.0: 70.0, 2.5: 80.0, 3.0: 90.0}           # x2 would be exact, but its DTE touches b
+    monkeypatch.setattr(F, "SCALES", (2.0, 2.5, 3.0))
+    monkeypatch.setattr(F, "EXPONENTS", (0.0,))
+    monkeypatch.setattr(F, "ZETAS", (0.03,))
+    monkeypatch.setattr(H, "_hypoid_sweep", lambda d, *a, **k: ((float(d["bodies"][0]["inertia"]) / 0.02,
+                                                                   d["meshes"][0]["damping"]["ratio"]), None))
+    monkeypatch.setattr(H, "_branch_table", lambda res, by_t: {
+        "coexisting": bands_by[(round(res[0], 6), res[1])], "ssi_up": [],
+        "up": {"kmh": np.array([60.0, 62.5, 65.0]), "dte_min_um": np.full(3, dte_min[round(res[0], 6)])}})
+    data, source = model_data("hypoid_axle")
+    fit = F.fit_band(data, source, H._hypoid_vehicle(data), (60.0, 62.5, 65.0), None, False)
+    assert (fit["best"]["scale"], fit["best"]["edge_error_kmh"]) == (2.5, 1.0)
+    assert [r["scale"] for r in fit["within"]] == [2.5]
+    text = F.fit_section(fit, (60.0, 62.5, 65.0), (59.0, 94.0), 613.0)
+    assert "**Fitted**: inertias (and k0) x2.5" in text and "60.0-93.0 km/h" in text

@@ -452,6 +452,14 @@ either method.
 
     # 5. the parametric studies of section 3.3 (Figs. 12-17), each a family of sweeps up and down
     _parametric_studies(rep, data, source, speeds, vehicle, out, client, progress)
+    # the unknowns fitted to the paper's band (issue 17)
+    from gear_dynamics.analysis.reproduce.hypoid_fit import fit_band, fit_section
+    paper_band = tuple(float(v) for v in HYPOID_PAPER["coexisting_kmh"])
+    fit = fit_band(data, source, vehicle, speeds, client, progress, paper_band, quick)
+    rep.numbers["fit"] = {"best": fit["best"], "within_5_kmh": fit["within"], "grid": fit["rows"]}
+    k0 = float(data["meshes"][0]["stiffness"]["mean"])
+    rep.add("Fitted unknowns: inertias, k0 law, mesh damping (the 59-94 km/h band)",
+            fit_section(fit, speeds, paper_band, _natural_frequency(data, source, k0) / (2 * math.pi)))
     return rep
 
 
