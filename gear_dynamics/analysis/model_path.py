@@ -98,6 +98,22 @@ def set_value(data: dict, path: str, value, source: str = "<model>") -> None:
     parent[last] = value
 
 
+def set_section(data: dict, path: str, section, source: str = "<model>") -> None:
+    """Replace the existing section (mapping or list) at ``path`` in place by ``section``."""
+    parts = parse_path(path, source)
+    parent, done = data, ""
+    for part in parts[:-1]:
+        parent = _step(parent, part, path, done, source)
+        done = _join(done, part)
+    old = _step(parent, parts[-1], path, done, source)
+    if not isinstance(old, (dict, list)):
+        raise ConfigError(source, path, old, "a path ending at a section, not a value")
+    if isinstance(parts[-1], tuple):
+        parent[parent.index(old)] = section
+    else:
+        parent[parts[-1]] = section
+
+
 def model_data(name_or_path) -> tuple[dict, str]:
     """(YAML data, source) of a model file or a reference model name."""
     from gear_dynamics.io.config_loader import load_yaml

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gear_dynamics.cli._dask import dask_client
 from gear_dynamics.errors import ConfigError
 
 
@@ -82,32 +83,11 @@ def run(args) -> int:
     settings = sw.SweepSettings(args.parameter, _values(args), args.direction, not args.independent,
                                 args.transient_periods, args.record_periods, args.steps_per_period,
                                 args.mesh, 0, overrides, args.max_dt)
-    if args.workers < 0:
-        raise ConfigError("sweep", "--workers", args.workers, "an integer >= 0")
     prefix = Path(args.output)
     prefix.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    cluster = client = None
-    try:
-        if args.scheduler:
-            from distributed import Client
-            try:
-                client = Client(args.scheduler, timeout=10)
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError("sweep", "--scheduler", args.scheduler, f"a reachable Dask scheduler ({exc})") \
-                    from None
-        elif args.workers > 0:
-            from distributed import Client
-            cluster = sw.local_cluster(args.workers)
-            client = Client(cluster)
-        where = (f"scheduler {args.scheduler}" if args.scheduler else
-                 f"{args.workers} local worker processes" if args.workers else "serial")
+    with dask_client("sweep", args.scheduler, args.workers) as (client, where):
         result = sw.run_sweep(data, source, settings, client=client, progress=not args.quiet)
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
     elapsed = time.perf_counter() - t0
     files = {"npz": str(prefix.with_suffix(".npz")), "csv": str(prefix.with_suffix(".csv")),
              "png": str(prefix.with_suffix(".png"))}

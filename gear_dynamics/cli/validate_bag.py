@@ -22,19 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from gear_dynamics.errors import ConfigError
-
-SIGNALS = {"dte": "dte", "dte_rate": "dte_rate", "mesh_force": "force", "pinion_speed": "pinion_speed",
-           "gear_speed": "gear_speed"}
-UNITS = {"dte": "m", "dte_rate": "m/s", "mesh_force": "N", "pinion_speed": "rad/s", "gear_speed": "rad/s"}
-
-
-def _gear_model_defaults() -> dict:
-    """The live node's parameter defaults (one source of truth for live and offline runs)."""
-    try:
-        from gear_dynamics.nodes.gear_model import PARAMS
-        return {p.name: p.default for p in PARAMS}
-    except ImportError:
-        return {}
+from gear_dynamics.hil.replay import SIGNALS, UNITS
 
 
 def read_bag(bag, drive_topic: str, measured_topic: str, mesh: str | None, signal: str):
@@ -77,43 +65,19 @@ def measured_signal(blocks, t0_ns: int, signal: str):
                   UNITS.get(signal, ""))
 
 
-def run_model(args, drive, t0_ns: int, t_end: float, mesh: str):
-    """The live model offline over [0, t_end] s of stream time; returns (t, samples attr dict)."""
-    from gear_dynamics.hil.drive_input import DriveInput, DriveSample
-    from gear_dynamics.hil.live_model import LiveModel, LiveModelConfig
-    d = _gear_model_defaults()
+def replay_for(args, drive, t0_ns: int, t_end: float, mesh: str):
+    """The bag's run as a RigReplay: drive stamps relative to t0_ns, the gear_model settings given on
+    the command line (the node's defaults for the others)."""
+    from gear_dynamics.hil.replay import CONFIG_KEYS, INPUT_KEYS, RigReplay
+    samples = tuple(((ns - t0_ns) * 1e-9, w, tm, tb) for ns, w, tm, tb in drive)
+    settings = {k: getattr(args, k, None) for k in CONFIG_KEYS + INPUT_KEYS}
+    return RigReplay(samples, t_end, mesh, args.signal, {k: v for k, v in settings.items() if v is not None})
 
-    def opt(name, default):
-        v = getattr(args, name, None)
-        return v if v is not None else d.get(name, default)
-    samples = [DriveSample((ns - t0_ns) * 1e-9, w, tm, tb if math.isfinite(tb) else 0.0) for ns, w, tm, tb in drive]
-    before = [s for s in samples if s.stamp <= 0.0]
-    di = DriveInput(max_speed=opt("max_speed", 1600.0), max_torque=opt("max_torque", 5000.0),
-                    input_delay=opt("input_delay", 0.04), input_timeout=opt("input_timeout", 0.5),
-                    safe_ramp=opt("safe_ramp", 2.0), initial=before[-1] if before else samples[0])
-    for s in samples:
-        di.offer(s)
-    cfg = LiveModelConfig(model=args.model, drive_mode=opt("drive_mode", "speed"),
-                          motor_drive=opt("motor_drive", "motor"), brake_dof=opt("brake_dof", ""),
-                          damping_mesh="", sample_period=opt("sample_period", 5e-5),
-                          block_duration=opt("block_duration", 0.02),
-                          steps_per_mesh_period=opt("steps_per_mesh_period", 64), max_step=opt("max_step", 2e-5),
-                          actuation_delay=opt("actuation_delay", 0.06), source="validate-bag")
-    lm = LiveModel(cfg, di, t0=0.0)
-    meshes = [m.name for m in lm.spec.meshes]
-    if mesh not in meshes:
-        raise ConfigError(f"model {args.model}", "mesh", mesh, "a mesh of the model: " + ", ".join(meshes)
-                          + " (choose the measured mesh with --mesh)")
-    n_blocks = int(math.ceil(t_end / cfg.block_duration)) + 1
-    t, x, diverged = [], [], 0
-    attr = SIGNALS[args.signal]
-    for _ in range(n_blocks):
-        res = lm.step()
-        diverged += bool(res.diverged)
-        ms = res.block.mesh(mesh)
-        t.append(lm.stream_time(res.first_sample_index) + np.arange(len(ms.dte)) * cfg.sample_period)
-        x.append(np.asarray(getattr(ms, attr), float))
-    return np.concatenate(t), np.concatenate(x), cfg, diverged
+
+def run_model(args, drive, t0_ns: int, t_end: float, mesh: str):
+    """The live model offline over [0, t_end] s of stream time; returns (t, signal, config, diverged blocks)."""
+    out = replay_for(args, drive, t0_ns, t_end, mesh).run(args.model)
+    return out.t, out.x, out.config, out.diverged
 
 
 def run(args) -> int:
@@ -164,19 +128,8 @@ def register(subparsers) -> None:
     p.add_argument("--model", required=True, help="model: reference name (amt_two_speed, ...) or YAML path")
     p.add_argument("--report", metavar="DIR", help="write DIR/report.md with PNG plots")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE ('-': stdout)")
-    p.add_argument("--measured-topic", default="/rig/measured", help="MeshStateBlock topic of the measurement")
-    p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
-    p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
-    p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
-    p.add_argument("--discard", type=float, default=0.5, help="seconds of start transient left out (default 0.5)")
-    g = p.add_argument_group("model run (default: the gear_model node's parameters)")
-    g.add_argument("--drive-mode", choices=("speed", "torque"))
-    g.add_argument("--brake-dof")
-    g.add_argument("--sample-period", type=float)
-    g.add_argument("--block-duration", type=float)
-    g.add_argument("--input-delay", type=float)
-    g.add_argument("--max-step", type=float)
-    g.add_argument("--steps-per-mesh-period", type=int)
+    add_bag_options(p)
+    add_model_run_options(p)
     g = p.add_argument_group("thresholds (default: docs/bags.md)")
     g.add_argument("--min-correlation", type=float)
     g.add_argument("--max-nrmse", type=float)
@@ -186,3 +139,25 @@ def register(subparsers) -> None:
     g.add_argument("--max-delay-s", type=float)
     g.add_argument("--harmonics", type=int)
     p.set_defaults(run=run)
+
+
+def add_bag_options(p) -> None:
+    """The bag's topics, mesh, signal and start transient (validate-bag and identify)."""
+    p.add_argument("--measured-topic", default="/rig/measured", help="MeshStateBlock topic of the measurement")
+    p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
+    p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
+    p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
+    p.add_argument("--discard", type=float, default=0.5, help="seconds of start transient left out (default 0.5)")
+
+
+def add_model_run_options(p, input_delay: float | None = None) -> None:
+    """The replay's gear_model settings (default: the node's parameters; ``input_delay`` another default)."""
+    g = p.add_argument_group("model run (default: the gear_model node's parameters)")
+    g.add_argument("--drive-mode", choices=("speed", "torque"))
+    g.add_argument("--brake-dof")
+    g.add_argument("--sample-period", type=float)
+    g.add_argument("--block-duration", type=float)
+    g.add_argument("--input-delay", type=float, default=input_delay,
+                   help=None if input_delay is None else f"s (default {input_delay:g})")
+    g.add_argument("--max-step", type=float)
+    g.add_argument("--steps-per-mesh-period", type=int)

@@ -149,12 +149,14 @@ class CommandSchedule:
 class LiveModel:
     """Advances one model block by block from drive targets and damping commands."""
 
-    def __init__(self, cfg: LiveModelConfig, drive_input: DriveInput, t0: float = 0.0):
+    def __init__(self, cfg: LiveModelConfig, drive_input: DriveInput, t0: float = 0.0, spec=None):
+        """``spec``: the parsed ModelSpec to run instead of loading ``cfg.model`` (a model changed in
+        memory, as identification does); ``cfg.model`` then only names it."""
         from gear_dynamics.io.models import load_model_spec
         _check(cfg)
         self.cfg = cfg
         self.drive_input = drive_input
-        spec = load_model_spec(cfg.model)
+        spec = load_model_spec(cfg.model) if spec is None else spec
         names = [d.name for d in spec.drives]
         if cfg.motor_drive not in names:
             raise ConfigError(cfg.source, "motor_drive", cfg.motor_drive,

@@ -1,0 +1,521 @@
+"""Model calibration from a recorded run: bounded nonlinear least squares of model parameters.
+
+The model is replayed from the run's drive inputs by a *replay* object (duck-typed:
+``replay.run_data(data, source) -> ReplayOutput`` with ``t``, ``x``, ``mesh_phase``, ``diverged``;
+the command line uses :class:`gear_dynamics.hil.replay.RigReplay`, the class ``validate-bag``
+runs) and read at the measured samples' mesh phase (order tracking: a small difference in the
+speed history does not show as a phase error; the phase offset is found once with the file's
+model). The residual is, by default, per window of ``window_cycles`` mesh cycles the window
+mean and the amplitudes of mesh orders 1..``orders`` of model minus measurement ("orders"):
+smooth in the parameters where the sample-by-sample residual ("time", also available) is rough
+across a resonance (contact loss there makes the response's phase jump with a small parameter
+change; docs/identification.md shows both). The fit is ``scipy.optimize.least_squares``
+(trust region reflective, bounded) on the parameters divided by their file values; its Jacobian
+is by forward differences (1 % steps: finer ones see the response's small-scale roughness), one
+replay a column, the columns in parallel on a ``distributed.Client`` when one is given.
+
+At the solution theta (n parameters, m residual values r, Jacobian J):
+
+* covariance: Newey-West (:func:`covariance`; a model error is correlated from window to window,
+  sensor noise is not); the 95 % interval theta_i +- t(0.975, m - n) sqrt(C_ii);
+* the correlation matrix C_ij / sqrt(C_ii C_jj);
+* sensitivity: the RMS change of the residual's values for +1 % of the parameter (signal unit);
+* **not identifiable from this bag**: a parameter with no effect (its interval reaches across its
+  bounds or beyond +-100 % of its value) or correlated with another by more than
+  ``max_correlation`` in magnitude: reported so, not as a number;
+* a cost profile checks each interval: at theta_i + k h_i (h_i the half-width, k in
+  ``profile_points``) with the others at their linearised conditional optimum, one replay each
+  (all in parallel); kept is the cost rise over the rise of a quadratic cost, 1 where the
+  interval's linearisation holds (``Estimate.profile``);
+* residual RMS before and after, and the mesh-order amplitudes over the whole segment of the
+  measured signal, the model before and after, and of the residuals.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from gear_dynamics.analysis.fit_parameters import FitParameter, apply_values
+from gear_dynamics.errors import GearDynamicsError
+
+RESIDUALS = ("orders", "time")
+
+
+class IdentificationError(GearDynamicsError, ValueError):
+    """The fit cannot run on this input (empty segment, a model that diverges at its start values)."""
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    max_nfev: int = 20              # residual evaluations (replays) of least_squares, Jacobians not counted
+    rel_step: float = 1e-2          # forward-difference step, relative to the parameter's file value
+    confidence: float = 0.95
+    max_correlation: float = 0.95   # |correlation| above this with another parameter: not identifiable
+    profile_points: tuple = (-2.0, -1.0, 1.0, 2.0)   # multiples of the interval half-width
+    profile_band: tuple = (0.5, 2.0)    # cost rise / quadratic at the interval's ends that agrees with it
+    harmonics: int = 3              # mesh orders in the residual table
+    max_delay_s: float = 0.05       # dead-time search range, s
+    xtol: float = 1e-5              # least_squares step tolerance on the scaled parameters
+    lags: int | None = None         # Newey-West lags of the covariance (None: the rule; 0: independent residuals)
+
+
+@dataclass
+class Problem:
+    """A fit's fixed data (plain, picklable: it goes to the Dask workers once).
+
+    Alignment: with the measured mesh phase (``phase``), the model's signal is read at the
+    measured sample's mesh phase + ``offset`` (rad): order tracking, so a small difference in
+    the speed history (the drive input's sample-and-hold) does not show as a phase error;
+    without it, at the measured time + ``offset`` (s, the dead time).
+    """
+    replay: object                  # replay.run_data(data, source) -> ReplayOutput (t, x, mesh_phase, ...)
+    data: dict                      # the model file's data
+    source: str
+    params: tuple                   # FitParameter, ...
+    t: np.ndarray                   # measured sample times of the segment, s
+    x: np.ndarray                   # measured values there
+    phase: np.ndarray | None = None     # measured mesh phase there, rad (None: align in time)
+    offset: float = 0.0             # rad (phase alignment) or s (time alignment)
+    ref: float = 1.0                # residual unit: RMS of the measured signal about its mean
+    residual: str = "orders"        # "orders": per-window mesh-order amplitudes; "time": the samples
+    window_cycles: int = 8          # mesh cycles a window of the order residual
+    orders: int = 3                 # mesh orders 1..orders (and the window mean) in the order residual
+    window: np.ndarray | None = field(default=None, repr=False)   # window index of each measured sample
+    target: np.ndarray | None = field(default=None, repr=False)   # the measured signal's features
+
+    def __post_init__(self):
+        if self.residual not in RESIDUALS:
+            raise IdentificationError(f"residual {self.residual!r}: expected one of {', '.join(RESIDUALS)}")
+        if self.residual == "orders":
+            if self.phase is None:
+                raise IdentificationError("the order residual needs the measured mesh phase (use the time residual)")
+            self.window = window_index(self.phase, self.window_cycles)
+            if self.window[-1] < 1:
+                cycles = (self.phase[-1] - self.phase[0]) / (2 * math.pi)
+                raise IdentificationError(f"the segment spans {cycles:.1f} mesh cycles; the order residual "
+                                          f"needs at least two windows of {self.window_cycles}")
+        self.target = self.features(self.x)
+
+    def features(self, y: np.ndarray) -> np.ndarray:
+        """The residual's coordinates of a signal on the measured samples: the samples themselves, or per
+        window the mean and the amplitude of mesh orders 1..orders (signal unit)."""
+        if self.residual == "time":
+            return y
+        return np.concatenate(window_orders(y, self.phase, self.window, self.orders))
+
+    def aligned(self, out, offset: float | None = None) -> np.ndarray:
+        """A replay's signal on the measured samples."""
+        from scipy.ndimage import map_coordinates
+        offset = self.offset if offset is None else offset
+        if self.phase is not None:      # the replay's time at each measured phase (the phase is smooth in t)
+            t = np.interp(self.phase + offset, np.maximum.accumulate(out.mesh_phase), out.t)
+        else:
+            t = self.t + offset
+        # cubic spline on the replay's uniform samples: linear interpolation would take ~1 % off the
+        # amplitude of a mesh order at a tenth of the sample rate, a bias the fit would absorb
+        index = (t - out.t[0]) / ((out.t[-1] - out.t[0]) / (len(out.t) - 1))
+        return map_coordinates(np.asarray(out.x, float), [index], order=3, mode="nearest")
+
+    def model_signal(self, values) -> tuple[np.ndarray, int]:
+        """(model on the measured samples, diverged blocks) with the parameters at ``values``."""
+        data = apply_values(self.data, self.source, self.params, values)
+        out = self.replay.run_data(data, self.source)
+        return self.aligned(out), int(out.diverged)
+
+
+def window_index(phase: np.ndarray, window_cycles: int) -> np.ndarray:
+    """The window of ``window_cycles`` mesh cycles each sample falls in (from the first sample's phase)."""
+    rising = np.maximum.accumulate(phase)       # a phase that jitters back at standstill stays in its window
+    return np.floor((rising - rising[0]) / (2 * math.pi * window_cycles)).astype(np.int64)
+
+
+def window_orders(y: np.ndarray, phase: np.ndarray, window: np.ndarray, orders: int) -> list:
+    """Per window: [mean, amplitude of mesh order 1, ..., of order ``orders``] (signal unit)."""
+    count = np.bincount(window)
+    out = [np.bincount(window, weights=y) / count]
+    for h in range(1, orders + 1):
+        e = np.exp(-1j * h * phase)
+        re = np.bincount(window, weights=y * e.real)
+        im = np.bincount(window, weights=y * e.imag)
+        out.append(2.0 * np.hypot(re, im) / count)
+    return out
+
+
+def best_offset(problem: Problem, out, max_delay_s: float = 0.05) -> float:
+    """The alignment offset of a replay: the mesh-phase offset within +-pi minimising the squared
+    residual (a grid of 64, refined by a parabola), or the dead time of best cross-correlation."""
+    from gear_dynamics.analysis.rig_validation import Signal, find_delay
+    if problem.phase is None:
+        return find_delay(Signal(problem.t, problem.x), Signal(out.t, out.x), max_delay_s)
+    grid = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    cost = np.array([np.sum((problem.aligned(out, g) - problem.x) ** 2) for g in grid])
+    k = int(np.argmin(cost))
+    y0, y1, y2 = cost[k - 1], cost[k], cost[(k + 1) % len(grid)]
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if den > 0 else 0.0
+    return float(grid[k] + frac * (grid[1] - grid[0]))
+
+
+def evaluate(problem: Problem, values) -> tuple[np.ndarray, int]:
+    """One replay: the model signal on the measured times and its diverged block count (a Dask task)."""
+    return problem.model_signal(values)
+
+
+@dataclass
+class Estimate:
+    path: str
+    scale: bool                     # a scale of the section's magnitudes (file value 1)
+    initial: float
+    value: float
+    low: float
+    high: float
+    std_error: float
+    ci_low: float
+    ci_high: float
+    sensitivity: float              # RMS model change for +1 % of the parameter, signal unit
+    identifiable: bool
+    note: str = ""
+    profile: list = field(default_factory=list)       # [(k, value, cost rise / quadratic rise)]
+    at_bound: bool = False
+    targets: tuple = ()             # the concrete paths the parameter stands for
+    profile_ok: bool = True         # the cost profile agrees with the interval (within profile_band)
+
+    @property
+    def label(self) -> str:
+        return f"{self.path} (scale)" if self.scale else self.path
+
+    @property
+    def change(self) -> float:
+        """Fitted / file value - 1."""
+        return self.value / self.initial - 1.0 if self.initial else math.nan
+
+
+@dataclass
+class IdentificationResult:
+    estimates: list
+    correlation: np.ndarray
+    success: bool                   # as scipy's OptimizeResult
+    status: int
+    message: str
+    nfev: int                       # residual evaluations
+    njev: int                       # Jacobian evaluations (n replays each)
+    replays: int                    # every replay of the fit, the Jacobians and the profiles
+    samples: int
+    dof: int                        # samples - parameters
+    t_quantile: float
+    offset: float                   # alignment: mesh-phase offset, rad (or dead time, s)
+    rms_before: float               # residual RMS, signal unit
+    rms_after: float
+    nrmse_before: float             # / RMS of the measured signal about its mean
+    nrmse_after: float
+    residual_sigma: float           # s, signal unit
+    residual_lag1: float            # lag-1 autocorrelation of the final residual
+    harmonics: list                 # [{order, measured, before, after, residual_before, residual_after}]
+    segment: tuple                  # (t0, t1) s
+    elapsed_s: float = 0.0
+    where: str = "serial"
+    diverged_blocks: int = 0
+    info: dict = field(default_factory=dict)
+    arrays: dict = field(default_factory=dict, repr=False)   # t, measured, before, after (not in JSON)
+
+    def to_dict(self) -> dict:
+        d = {k: v for k, v in asdict(self).items() if k not in ("arrays", "correlation", "estimates")}
+        d["estimates"] = [{**asdict(e), "label": e.label, "change": e.change} for e in self.estimates]
+        d["correlation"] = np.asarray(self.correlation).tolist()
+        d["parameters"] = [e.label for e in self.estimates]
+        import json
+        return json.loads(json.dumps(d, default=float))
+
+
+# -- evaluations, serial or on Dask ---------------------------------------------------------------
+class Evaluator:
+    """Replays at parameter vectors, cached; several at once run as parallel Dask tasks."""
+
+    def __init__(self, problem: Problem, client=None, bar=None):
+        self.problem, self.client, self.bar = problem, client, bar
+        self.cache: dict = {}
+        self.signals: dict = {}
+        self.replays = 0
+        self.diverged = 0
+        self._remote = client.scatter(problem, broadcast=True) if client is not None else None
+
+    def many(self, vectors) -> list:
+        keys = [tuple(float(v) for v in vec) for vec in vectors]
+        todo = [k for k in dict.fromkeys(keys) if k not in self.cache]
+        if self.client is None:
+            for k in todo:
+                self._store(k, evaluate(self.problem, k))
+        elif todo:
+            futures = self.client.map(evaluate, [self._remote] * len(todo), todo, pure=False)
+            for k, res in zip(todo, self.client.gather(futures)):
+                self._store(k, res)
+        return [self.cache[k] for k in keys]
+
+    def _store(self, key, res) -> None:
+        y, diverged = res
+        self.replays += 1
+        self.diverged += diverged
+        self.cache[key] = self.problem.features(y)
+        self.signals[key] = y
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def residual(self, values) -> np.ndarray:
+        return (self.many([values])[0] - self.problem.target) / self.problem.ref
+
+    def signal(self, values) -> np.ndarray:
+        """The model signal on the measured samples at ``values`` (replayed if not yet)."""
+        self.many([values])
+        return self.signals[tuple(float(v) for v in values)]
+
+
+# -- the fit ---------------------------------------------------------------------------------------
+def _scales(params) -> np.ndarray:
+    return np.array([abs(p.initial) if p.initial != 0 else (p.high - p.low) for p in params], float)
+
+
+def _jacobian(ev: Evaluator, theta: np.ndarray, params, rel_step: float) -> np.ndarray:
+    """Forward differences (backward at an upper bound), d residual / d theta, columns in parallel."""
+    d = _scales(params)
+    steps = []
+    for i, p in enumerate(params):
+        h = rel_step * d[i]
+        steps.append(-h if theta[i] + h > p.high else h)
+    vecs = [theta] + [theta + np.eye(len(theta))[i] * steps[i] for i in range(len(theta))]
+    ys = ev.many(vecs)
+    return np.column_stack([(ys[i + 1] - ys[0]) / (steps[i] * ev.problem.ref) for i in range(len(theta))])
+
+
+def _inverse(A: np.ndarray) -> np.ndarray:
+    """Pseudo-inverse of a symmetric positive semi-definite matrix. Along a direction A does not see
+    (two parameters with one effect) it is 0: their correlation comes out +-1, which reports them."""
+    w, v = np.linalg.eigh(A)
+    tol = max(float(w.max()), 0.0) * A.shape[0] * 1e6 * np.finfo(float).eps if w.size else 0.0
+    inv = np.where(w > tol, 1.0 / np.where(w > tol, w, 1.0), 0.0)
+    return (v * inv) @ v.T
+
+
+def covariance(J: np.ndarray, r: np.ndarray, groups: int = 1, lags: int | None = None) -> tuple:
+    """Covariance of the least-squares estimate from the Jacobian J (m x n) and the residual r.
+
+    Newey-West (HAC): (J^T J)^-1 S (J^T J)^-1 m / (m - n), S = sum over lags l <= L of the Bartlett
+    weight (1 - l / (L + 1)) times the lag-l products of the scores g_w (both orders): g_w is the sum
+    of J_t r_t over the values t of window w, the residual being ``groups`` consecutive equal blocks
+    (the order residual's mean and its orders, window after window). L = 0 is s^2 (J^T J)^-1 for
+    independent residuals; the default L = 4 (k / 100)^(2/9) for k windows (Newey and West's rule)
+    widens the interval as much as the residual's own correlation between windows asks (a model
+    error, unlike sensor noise, is not independent from window to window). Returns (covariance,
+    (J^T J)^-1, L).
+    """
+    m, n = J.shape
+    k = m // groups
+    L = int(math.floor(4.0 * (k / 100.0) ** (2.0 / 9.0))) if lags is None else int(lags)
+    # one score per window: the values of a window (its mean and orders) share its model error
+    g = (J * r[:, None])[:groups * k].reshape(groups, k, n).sum(axis=0)
+    S = g.T @ g
+    for lag in range(1, min(L, k - 1) + 1):
+        acc = g[lag:].T @ g[:-lag]
+        S += (1.0 - lag / (L + 1.0)) * (acc + acc.T)
+    bread = _inverse(J.T @ J)
+    return bread @ S @ bread * (m / max(m - n, 1)), bread, L
+
+
+def _covariance_of_effective(J, r, groups, lags):
+    """``covariance`` of the parameters that change the residual at all; the others get an infinite
+    variance (a column of zeros would make every variance undefined)."""
+    n = J.shape[1]
+    norms = np.linalg.norm(J, axis=0)
+    live = norms > 1e-9 * max(float(norms.max()), 1e-300)
+    cov = np.full((n, n), np.nan)
+    bread = np.full((n, n), np.nan)
+    np.fill_diagonal(cov, np.inf)
+    np.fill_diagonal(bread, np.inf)
+    L = 0
+    if live.any():
+        c, b, L = covariance(J[:, live], r, groups, lags)
+        idx = np.flatnonzero(live)
+        cov[np.ix_(idx, idx)] = c
+        bread[np.ix_(idx, idx)] = b
+    return cov, bread, L
+
+
+def _order_amplitudes(x: np.ndarray, phase: np.ndarray, orders: int) -> list:
+    """Amplitude of each mesh order 1..orders: 2 |sum w x e^{-i h phase}| / sum w (Hann window, mean removed)."""
+    w = np.hanning(len(x))
+    xm = x - np.sum(w * x) / np.sum(w)
+    return [float(2.0 * abs(np.sum(w * xm * np.exp(-1j * h * phase))) / np.sum(w)) for h in range(1, orders + 1)]
+
+
+def harmonic_table(measured, before, after, phase, orders: int) -> list:
+    out = []
+    cols = {"measured": measured, "before": before, "after": after, "residual_before": before - measured,
+            "residual_after": after - measured}
+    amps = {k: _order_amplitudes(v, phase, orders) for k, v in cols.items()}
+    for h in range(orders):
+        out.append({"order": h + 1, **{k: amps[k][h] for k in cols}})
+    return out
+
+
+def _identifiability(est: list, corr: np.ndarray, max_corr: float) -> None:
+    for e in est:
+        half = e.ci_high - e.value
+        if not math.isfinite(e.std_error) or e.sensitivity == 0.0:
+            e.identifiable, e.note = False, "not identifiable from this bag: no effect on the signal"
+        elif half >= (e.high - e.low) / 2 or half >= abs(e.value):
+            e.identifiable = False
+            e.note = (f"not identifiable from this bag: no measurable effect (the 95 % interval, +-{half:.3g}, "
+                      "is wider than its bounds or than the value itself)")
+    for i, e in enumerate(est):
+        partners = [f"{est[j].label} ({corr[i, j]:+.3f})" for j in range(len(est))
+                    if j != i and math.isfinite(corr[i, j]) and abs(corr[i, j]) > max_corr]
+        if partners:
+            e.identifiable = False
+            e.note = (e.note + "; " if e.note else "not identifiable from this bag: ") + \
+                f"correlated > {max_corr:g} with " + ", ".join(partners)
+
+
+def _profile(ev: Evaluator, theta, est, cov, bread, params, settings: FitSettings, ssr: float) -> None:
+    """Cost profile of each identifiable parameter at k interval half-widths, the others at their
+    linearised conditional optimum; every point one replay, all points in parallel. Kept per point:
+    the cost rise over the rise a quadratic cost (a linear model) has there, d^2 / (J^T J)^-1_ii:
+    1 where the interval's linearisation holds."""
+    lows = np.array([p.low for p in params])
+    highs = np.array([p.high for p in params])
+    points = []
+    for i, e in enumerate(est):
+        if not e.identifiable:
+            continue
+        half = e.ci_high - e.value
+        for k in settings.profile_points:
+            step = k * half
+            vec = theta + np.nan_to_num(bread[:, i] / bread[i, i]) * step     # no shift of a no-effect one
+            vec[i] = theta[i] + step
+            points.append((i, k, np.clip(vec, lows, highs)))
+    if not points:
+        return
+    ys = ev.many([p[2] for p in points])
+    for (i, k, vec), y in zip(points, ys):
+        rise = float(np.sum(((y - ev.problem.target) / ev.problem.ref) ** 2)) - ssr
+        quadratic = (vec[i] - theta[i]) ** 2 / bread[i, i]
+        est[i].profile.append((float(k), float(vec[i]), rise / quadratic if quadratic > 0 else math.nan))
+    for e in est:
+        ratios = [r for k, _, r in e.profile if abs(k) <= 1.0]
+        if ratios and not all(settings.profile_band[0] <= r <= settings.profile_band[1] for r in ratios):
+            e.profile_ok = False
+            e.note = (e.note + "; " if e.note else "") + (
+                "the cost profile is not the quadratic the interval assumes (rise x "
+                + "/".join(f"{r:.2f}" for r in ratios) + " at the interval's ends): a model error or a rough "
+                "cost, the interval understates the uncertainty")
+
+
+def identify(problem: Problem, settings: FitSettings | None = None, *, client=None, progress: bool = False,
+             segment: tuple = (math.nan, math.nan), phase: np.ndarray | None = None,
+             unit: str = "m") -> IdentificationResult:
+    """Fit ``problem.params`` to the measured segment; see the module docstring."""
+    from scipy.optimize import least_squares
+    from scipy.stats import t as student_t
+    settings = settings or FitSettings()
+    params = list(problem.params)
+    n, m = len(params), len(problem.target)
+    if m <= n + 1:
+        raise IdentificationError(f"the residual has {m} values; the fit of {n} parameters needs more")
+    t_start = time.perf_counter()
+    bar = _bar(progress)
+    ev = Evaluator(problem, client, bar)
+    try:
+        theta0 = np.array([p.initial for p in params], float)
+        d = _scales(params)
+        r0 = ev.residual(theta0)
+        if ev.diverged:
+            raise IdentificationError("the model diverges with its file's values on this bag's drive inputs")
+        jac_count = [0]
+
+        def jac(z):
+            jac_count[0] += 1
+            return _jacobian(ev, z * d, params, settings.rel_step) * d
+
+        fit = least_squares(lambda z: ev.residual(z * d), theta0 / d, jac=jac,
+                            bounds=(np.array([p.low for p in params]) / d, np.array([p.high for p in params]) / d),
+                            method="trf", x_scale=1.0, max_nfev=settings.max_nfev, xtol=settings.xtol,
+                            ftol=1e-10, gtol=1e-10)
+        theta = fit.x * d
+        r = ev.residual(theta)
+        J = _jacobian(ev, theta, params, settings.rel_step)
+        ssr = float(r @ r)
+        s2 = ssr / (m - n)
+        tq = float(student_t.ppf(0.5 + settings.confidence / 2, m - n))
+        cov, bread, lags = _covariance_of_effective(J, r, 1 if problem.residual == "time" else problem.orders + 1,
+                                                    settings.lags)
+        est, corr = _estimates(params, theta, cov, J, tq, problem.ref, fit.active_mask)
+        _identifiability(est, corr, settings.max_correlation)
+        _profile(ev, theta, est, cov, bread, params, settings, ssr)
+    finally:
+        bar.close()
+    before = ev.signal(theta0)
+    after = ev.signal(theta)
+    ref = problem.ref
+    harm = harmonic_table(problem.x, before, after, phase, settings.harmonics) if phase is not None else []
+    res = IdentificationResult(
+        est, corr, bool(fit.success), int(fit.status), str(fit.message), int(fit.nfev), int(jac_count[0]),
+        ev.replays, m, m - n, tq, problem.offset, float(np.sqrt(np.mean(r0 ** 2))) * ref,
+        float(np.sqrt(np.mean(r ** 2))) * ref, float(np.sqrt(np.mean(r0 ** 2))), float(np.sqrt(np.mean(r ** 2))),
+        math.sqrt(s2) * ref, _lag1(r), harm, tuple(float(v) for v in segment),
+        time.perf_counter() - t_start, diverged_blocks=ev.diverged)
+    res.arrays = {"t": problem.t, "measured": problem.x, "before": before, "after": after, "phase": phase}
+    res.info.update(covariance_lags=lags, residual=problem.residual, window_cycles=problem.window_cycles,
+                    orders=problem.orders)
+    res.info["unit"] = unit
+    return res
+
+
+def _estimates(params, theta, cov, J, tq, ref, active):
+    n = len(params)
+    var = np.diag(cov).copy()
+    sd = np.sqrt(np.where(var >= 0, var, np.nan))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
+    corr[~np.isfinite(corr)] = np.nan
+    np.fill_diagonal(corr, 1.0)
+    est = []
+    for i, p in enumerate(params):
+        sens = float(np.sqrt(np.mean((J[:, i] * ref * 0.01 * abs(theta[i])) ** 2)))
+        half = tq * sd[i]
+        est.append(Estimate(p.path, p.scale, p.initial, float(theta[i]), p.low, p.high, float(sd[i]),
+                            float(theta[i] - half), float(theta[i] + half), sens, True,
+                            at_bound=bool(active[i] != 0) if i < len(active) else False, targets=p.targets))
+    return est, corr if n else np.zeros((0, 0))
+
+
+def _lag1(r: np.ndarray) -> float:
+    a = r - r.mean()
+    den = float(a @ a)
+    return float(a[1:] @ a[:-1] / den) if den > 0 else 0.0
+
+
+def _bar(progress):
+    from tqdm import tqdm
+    return tqdm(unit="replay", desc="identify", leave=False, disable=not progress)
+
+
+def make_problem(replay, data: dict, source: str, params, t, x, phase=None, *, residual: str = "orders",
+                 window_cycles: int = 8, orders: int = 3, max_delay_s: float = 0.05) -> Problem:
+    """A Problem on the measured segment (t, x[, mesh phase]): residual unit from the measurement, the
+    alignment offset from a replay of the file's model (IdentificationError if that diverges)."""
+    x = np.asarray(x, float)
+    ref = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+    problem = Problem(replay, data, source, tuple(params), np.asarray(t, float), x,
+                      None if phase is None else np.asarray(phase, float), 0.0, ref if ref > 0 else 1.0,
+                      residual, int(window_cycles), int(orders))
+    out = replay.run_data(data, source)
+    if out.diverged:
+        raise IdentificationError(f"{source}: the model diverges with its file's values on this run's drive "
+                                  f"inputs ({out.diverged} blocks)")
+    problem.offset = best_offset(problem, out, max_delay_s)
+    return problem
+
+
+__all__ = ["FitParameter", "FitSettings", "Problem", "Estimate", "IdentificationResult", "IdentificationError",
+           "identify", "make_problem", "evaluate", "harmonic_table"]

@@ -1,0 +1,114 @@
+"""A recorded rig run replayed offline through the live model: the bag's drive inputs in, one mesh
+signal out, for any model (a file, a reference name, or model data changed in memory).
+
+:class:`RigReplay` is plain data (the drive samples, the gear_model settings, the mesh and the
+signal), so it pickles to a Dask worker; :meth:`RigReplay.run` builds a
+:class:`~gear_dynamics.hil.live_model.LiveModel` from it and integrates the blocks one after the
+other exactly as the ``gear_model`` node did live. ``validate-bag`` and ``identify`` both run the
+model this way.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gear_dynamics.errors import ConfigError
+
+# signal name (command line) -> MeshSamples attribute, and its unit
+SIGNALS = {"dte": "dte", "dte_rate": "dte_rate", "mesh_force": "force", "pinion_speed": "pinion_speed",
+           "gear_speed": "gear_speed"}
+UNITS = {"dte": "m", "dte_rate": "m/s", "mesh_force": "N", "pinion_speed": "rad/s", "gear_speed": "rad/s"}
+
+# gear_model settings a replay takes (LiveModelConfig fields and DriveInput limits)
+CONFIG_KEYS = ("drive_mode", "motor_drive", "brake_dof", "sample_period", "block_duration",
+               "steps_per_mesh_period", "max_step", "actuation_delay")
+INPUT_KEYS = ("max_speed", "max_torque", "input_delay", "input_timeout", "safe_ramp")
+
+
+def gear_model_defaults() -> dict:
+    """The live node's parameter defaults (one source of truth for live and offline runs)."""
+    try:
+        from gear_dynamics.nodes.gear_model import PARAMS
+        return {p.name: p.default for p in PARAMS}
+    except ImportError:
+        return {}
+
+
+@dataclass(frozen=True)
+class RigReplay:
+    """What a replay needs besides the model: drive samples ``(stamp s, motor speed rad/s, motor torque
+    N m, brake torque N m)`` with stamps relative to the first measured sample, the stream time to
+    cover (s), the mesh and signal compared, and the gear_model settings (``settings``: keys of
+    CONFIG_KEYS and INPUT_KEYS; missing ones take the node's defaults)."""
+    drive: tuple
+    t_end: float
+    mesh: str
+    signal: str = "dte"
+    settings: dict = field(default_factory=dict)
+
+    def setting(self, name: str, default):
+        v = self.settings.get(name)
+        return v if v is not None else gear_model_defaults().get(name, default)
+
+    def config(self, model_name: str):
+        from gear_dynamics.hil.live_model import LiveModelConfig
+        s = self.setting
+        return LiveModelConfig(model=model_name, drive_mode=s("drive_mode", "speed"),
+                               motor_drive=s("motor_drive", "motor"), brake_dof=s("brake_dof", ""),
+                               damping_mesh="", sample_period=s("sample_period", 5e-5),
+                               block_duration=s("block_duration", 0.02),
+                               steps_per_mesh_period=s("steps_per_mesh_period", 64), max_step=s("max_step", 2e-5),
+                               actuation_delay=s("actuation_delay", 0.06), source="replay")
+
+    def drive_input(self):
+        from gear_dynamics.hil.drive_input import DriveInput, DriveSample
+        samples = [DriveSample(t, w, tm, tb if math.isfinite(tb) else 0.0) for t, w, tm, tb in self.drive]
+        if not samples:
+            raise ConfigError("replay", "drive", "no samples", "drive samples to drive the model")
+        before = [x for x in samples if x.stamp <= 0.0]
+        s = self.setting
+        di = DriveInput(max_speed=s("max_speed", 1600.0), max_torque=s("max_torque", 5000.0),
+                        input_delay=s("input_delay", 0.04), input_timeout=s("input_timeout", 0.5),
+                        safe_ramp=s("safe_ramp", 2.0), initial=before[-1] if before else samples[0])
+        for x in samples:
+            di.offer(x)
+        return di
+
+    def run(self, model, spec=None) -> ReplayOutput:
+        """Replay over [0, t_end]: ``model`` a reference name or YAML path, or (with ``spec``, a parsed
+        ModelSpec) just its name."""
+        from gear_dynamics.hil.live_model import LiveModel
+        cfg = self.config(str(model))
+        lm = LiveModel(cfg, self.drive_input(), t0=0.0, spec=spec)
+        meshes = [m.name for m in lm.spec.meshes]
+        if self.mesh not in meshes:
+            raise ConfigError(f"model {model}", "mesh", self.mesh, "a mesh of the model: " + ", ".join(meshes)
+                              + " (choose the measured mesh with --mesh)")
+        attr = SIGNALS[self.signal]
+        n_blocks = int(math.ceil(self.t_end / cfg.block_duration)) + 1
+        t, x, phase, diverged = [], [], [], 0
+        for _ in range(n_blocks):
+            res = lm.step()
+            diverged += bool(res.diverged)
+            ms = res.block.mesh(self.mesh)
+            t.append(lm.stream_time(res.first_sample_index) + np.arange(len(ms.dte)) * cfg.sample_period)
+            x.append(np.asarray(getattr(ms, attr), float))
+            phase.append(np.asarray(ms.mesh_phase, float))
+        return ReplayOutput(np.concatenate(t), np.concatenate(x), np.concatenate(phase), cfg, diverged)
+
+    def run_data(self, data: dict, source: str) -> ReplayOutput:
+        """Replay the model given as YAML data (validated by parse_model, as a file would be)."""
+        from gear_dynamics.model import parse_model
+        spec = parse_model(data, source)
+        return self.run(source, spec=spec)
+
+
+@dataclass
+class ReplayOutput:
+    t: np.ndarray               # stream time, s (0 = the first measured sample)
+    x: np.ndarray               # the signal
+    mesh_phase: np.ndarray      # the mesh's phase, rad, unwrapped
+    config: object              # the LiveModelConfig run
+    diverged: int               # blocks that diverged (and were reset)

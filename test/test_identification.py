@@ -1,0 +1,216 @@
+"""gear-dynamics identify: parameters fitted to a rig run recover the rig simulator's perturbation
+inside their 95 % intervals, a parameter the run cannot see (or two it cannot tell apart) is reported
+not identifiable, bad input is one line of error; the calibrated model loads as a model file."""
+from __future__ import annotations
+
+import json
+import math
+import re
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from rig_runs import measured_signal, rig_run, write_rig_bag
+
+from gear_dynamics.analysis.fit_parameters import apply_values, parse_parameter, parse_parameters
+from gear_dynamics.analysis.identification import FitSettings, identify, make_problem
+from gear_dynamics.analysis.model_path import get_value, model_data
+from gear_dynamics.errors import ConfigError
+
+# -- the fit on a closed-form "replay" (fast) --------------------------------------------------------
+FS, DURATION = 4000.0, 2.0
+
+
+class ClosedFormReplay:
+    """x = a e sin(phi) + 0.3 b sin(2 phi + 0.5) + c; the key d changes nothing."""
+    t = np.arange(int(FS * DURATION)) / FS
+    phase = 2 * np.pi * (60 * t + 15 * t ** 2)
+
+    def signal(self, v):
+        return v["a"] * v["e"] * np.sin(self.phase) + 0.3 * v["b"] * np.sin(2 * self.phase + 0.5) + v["c"]
+
+    def run_data(self, data, source):
+        return SimpleNamespace(t=self.t, x=self.signal(data), mesh_phase=self.phase, diverged=0)
+
+
+DATA = {"a": 1.0, "b": 1.0, "c": 1.0, "d": 1.0, "e": 1.0}
+TRUE = {"a": 1.1, "b": 0.9, "c": 1.02, "d": 1.0, "e": 1.0}
+
+
+def closed_form_fit(names, seed=0, noise=0.05, truth=TRUE):
+    rp = ClosedFormReplay()
+    x = rp.signal(truth) + np.random.default_rng(seed).normal(0, noise, len(rp.t))
+    params = parse_parameters(DATA, "closed form", names)
+    problem = make_problem(rp, DATA, "closed form", params, rp.t, x, rp.phase)
+    return identify(problem, FitSettings(profile_points=(-1.0, 1.0)), phase=rp.phase)
+
+
+def test_closed_form_fit_recovers_the_values_inside_intervals_that_cover_them():
+    inside, widths = 0, []
+    for seed in range(12):
+        res = closed_form_fit(["a", "b", "c"], seed)
+        assert res.success and all(e.identifiable for e in res.estimates)
+        for e in res.estimates:
+            inside += e.ci_low <= TRUE[e.path] <= e.ci_high
+            widths.append((e.ci_high - e.ci_low) / e.value)
+    assert inside >= 0.8 * 36                    # a 95 % interval: most of 36 contain the truth
+    assert max(widths) < 0.05                    # and it is not so wide that it says nothing
+    res = closed_form_fit(["a", "b", "c"])
+    a = res.estimates[0]
+    assert not a.ci_low <= 1.0 <= a.ci_high      # the file's value, 10 % off, is excluded
+    # the cost rises as the quadratic the interval assumes (a linear model in a, b, c)
+    assert all(abs(r - 1.0) < 0.05 for e in res.estimates for _, _, r in e.profile)
+    assert res.nrmse_after < 0.2 * res.nrmse_before
+
+
+def test_no_effect_and_indistinguishable_parameters_are_not_identifiable():
+    res = closed_form_fit(["a", "b", "d"])
+    a, b, d = res.estimates
+    assert a.identifiable and b.identifiable
+    assert not d.identifiable and "no effect" in d.note
+    res = closed_form_fit(["a", "b", "e"])      # only the product a e shows
+    a, b, e = res.estimates
+    assert b.identifiable
+    assert not a.identifiable and not e.identifiable
+    assert "correlated > 0.95 with e" in a.note and abs(res.correlation[0, 2]) > 0.95
+
+
+# -- parameter paths ---------------------------------------------------------------------------------
+def test_parameter_paths_scales_and_bounds():
+    data, source = model_data("amt_two_speed")
+    k = parse_parameter(data, source, "meshes[*].stiffness=0.8:1.2")
+    assert k.scale and k.targets == ("meshes[0].stiffness", "meshes[1].stiffness") and (k.low, k.high) == (0.8, 1.2)
+    c = parse_parameter(data, source, "meshes[first].damping.coefficient")
+    assert not c.scale and c.initial == 3488.97 and (c.low, c.high) == (3488.97 / 2, 3488.97 * 2)
+    new = apply_values(data, source, [k, c], [1.05, 4000.0])
+    first = get_value(new, "meshes[first]")
+    assert first["stiffness"]["mean"] == pytest.approx(2.229e8 * 1.05)
+    assert first["stiffness"]["harmonics"][0] == {"order": 1, "amplitude": pytest.approx(0.82e8 * 1.05)}
+    assert first["damping"]["coefficient"] == 4000.0
+    assert get_value(new, "meshes[second].stiffness.mean") == pytest.approx(2.246e8 * 1.05)
+    # the transmission error (not fitted) and the file's data are as they were
+    assert first["transmission_error"] == get_value(data, "meshes[first].transmission_error")
+    assert get_value(data, "meshes[first].stiffness.mean") == 2.229e8
+    for item, expected in (("meshes[third].stiffness", "the name of an entry"),
+                           ("meshes[first].stifness", "a key of meshes[first]"),
+                           ("meshes[first].damping.coefficient=2:1", "LOW < HIGH"),
+                           ("meshes[first].damping.coefficient=a:b", "two numbers"),
+                           ("meshes[first].damping.coefficient=1:2", "bounds around the model's value 3488.97"),
+                           ("meshes[first].stiffness=-1:2", "LOW > 0"),
+                           ("meshes[first].teeth_pinion.x", "a key of")):
+        with pytest.raises(ConfigError, match=re.escape(expected)):
+            parse_parameter(data, source, item)
+    with pytest.raises(ConfigError, match="each path once"):
+        parse_parameters(data, source, ["meshes[*].stiffness", "meshes[*].stiffness"])
+
+
+# -- a rig run: the rig simulator's measured model offline (+5 % stiffness, +10 % damping) ---------------
+@pytest.fixture(scope="module")
+def run():
+    return rig_run(brake=100.0)
+
+
+@pytest.fixture(scope="module")
+def bag(run, tmp_path_factory):
+    path = tmp_path_factory.mktemp("identify") / "run"
+    write_rig_bag(path, *run)
+    return path
+
+
+def _cli(args, capsys):
+    from gear_dynamics.cli import main
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_identify_recovers_the_rig_simulators_stiffness_and_damping(bag, tmp_path, capsys):
+    """Through the command line, on a bag: each estimate within its interval of the truth, the
+    calibrated model a valid model file with those values, the report with its plots."""
+    from gear_dynamics.io.models import load_model_spec
+    model_file, report, js = tmp_path / "calibrated.yaml", tmp_path / "report", tmp_path / "fit.json"
+    code, out, err = _cli(["identify", str(bag), "--model", "amt_two_speed", "--param", "meshes[*].stiffness",
+                           "--param", "meshes[*].damping", "--segment", "0.3:", "--workers", "0", "--quiet",
+                           "--output-model", str(model_file), "--report", str(report), "--json", str(js)], capsys)
+    assert code == 0, err
+    res = json.loads(js.read_text())
+    k, c = res["estimates"]
+    for est, truth, tol in ((k, 1.05, 0.005), (c, 1.10, 0.02)):
+        assert est["identifiable"] and abs(est["value"] - truth) < tol, est
+        # the truth is inside the interval, or the cost profile says the interval is too narrow
+        assert est["ci_low"] <= truth <= est["ci_high"] or not est["profile_ok"], est
+        assert est["ci_high"] - est["ci_low"] < 4 * tol
+        assert not est["ci_low"] <= 1.0 <= est["ci_high"]         # the file's value is excluded
+    assert k["ci_low"] <= 1.05 <= k["ci_high"] and k["profile_ok"]
+    assert res["nrmse_after"] < 0.25 * res["nrmse_before"]
+    new, old = (next(m for m in load_model_spec(f).meshes if m.name == "first") for f in (model_file, "amt_two_speed"))
+    assert new.stiffness.mean == pytest.approx(old.stiffness.mean * k["value"], rel=1e-9)
+    assert new.lines[0].damping == pytest.approx(old.lines[0].damping * c["value"], rel=1e-9)
+    text = model_file.read_text()
+    assert text.count("# identified: x") == 6 and f"bag {bag}" in text      # 2 x (mean, amplitude, damping)
+    md = (report / "report.md").read_text()
+    for png in ("measured_vs_model.png", "cost_profiles.png", "harmonics.png"):
+        assert (report / png).read_bytes()[:4] == b"\x89PNG" and png in md
+    assert "meshes[*].stiffness (scale)" in out and "Traceback" not in err
+
+
+def test_a_run_with_other_perturbations_is_recovered_likewise():
+    """-4 % stiffness, +25 % damping: within the issue's accuracy (0.5 % of stiffness, 2 % of damping).
+    The intervals cover the sensor noise, not the replay's own model error against the rig simulator
+    (its drive discretisation): where the cost profile shows the interval too narrow, the estimate
+    says so (docs/identification.md)."""
+    drive, blocks, T = rig_run(brake=100.0, stiffness_error=-0.04, damping_error=0.25, seed=7)
+    res = _fit_run(drive, blocks, T, ["meshes[*].stiffness", "meshes[*].damping"])
+    k, c = res.estimates
+    assert k.ci_low <= 0.96 <= k.ci_high and k.profile_ok and abs(k.value - 0.96) < 0.005
+    assert abs(c.value - 1.25) < 0.025 and c.identifiable and not c.ci_low <= 1.10 <= c.ci_high
+    assert c.ci_low <= 1.25 <= c.ci_high or (not c.profile_ok and "understates" in c.note)
+
+
+def test_a_parameter_without_effect_on_the_run_is_not_identifiable(run):
+    res = _fit_run(*run, ["meshes[*].stiffness", "model.runaway_limit"], max_nfev=6)
+    k, limit = res.estimates
+    assert k.identifiable and not limit.identifiable and "no effect" in limit.note
+
+
+def _fit_run(drive, blocks, T, names, max_nfev=20, client=None):
+    from gear_dynamics.hil.replay import RigReplay
+    measured = measured_signal(blocks, T)
+    data, source = model_data("amt_two_speed")
+    sel = measured.t >= 0.3
+    replay = RigReplay(drive, float(measured.t[-1]) + 0.1, "first", "dte", {"input_delay": 0.0})
+    problem = make_problem(replay, data, source, parse_parameters(data, source, names), measured.t[sel],
+                           measured.x[sel], measured.mesh_phase[sel])
+    return identify(problem, FitSettings(max_nfev=max_nfev, profile_points=(-1.0, 1.0)), client=client,
+                    phase=measured.mesh_phase[sel])
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--param", "meshes[fourth].stiffness"], "the name of an entry of meshes"),
+    (["--param", "meshes[*].stiffness=1.2:0.8"], "LOW < HIGH"),
+    (["--param", "meshes[*].stiffness=2:3"], "bounds around the model's value 1"),
+    ([], "at least one --param"),
+    (["--param", "meshes[*].stiffness", "--segment", "5:6"], "overlapping the measured samples"),
+    (["--param", "meshes[*].stiffness", "--segment", "0.5:0.5002"], "at least 16 measured samples"),
+    (["--param", "meshes[*].stiffness", "--segment", "1:0.5"], "T0 < T1"),
+    (["--param", "meshes[*].stiffness", "--output-model", "/nonexistent/dir/m.yaml"], "does not exist"),
+])
+def test_bad_input_is_one_line_of_error(bag, capsys, args, expected):
+    code, out, err = _cli(["identify", str(bag), "--model", "amt_two_speed", "--workers", "0", *args], capsys)
+    assert code == 2 and "Traceback" not in err
+    assert err.startswith("error: ") and expected in err and err.count("\n") == 1, err
+
+
+@pytest.mark.slow
+def test_dask_workers_give_the_serial_numbers(run):
+    """The Jacobian's columns on two local worker processes: the same replays, the same fit."""
+    from distributed import Client
+
+    from gear_dynamics.analysis.sweep import local_cluster
+    names = ["meshes[*].stiffness", "meshes[*].damping"]
+    serial = _fit_run(*run, names, max_nfev=3)
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        parallel = _fit_run(*run, names, max_nfev=3, client=client)
+    for a, b in zip(serial.estimates, parallel.estimates):
+        assert a.value == b.value and a.ci_low == b.ci_low and math.isfinite(a.std_error)
+    assert parallel.replays == serial.replays
