@@ -1,14 +1,9 @@
-"""Short rig runs made in a test: the rig simulator's measured model (``MeasuredStream``: the model
-with its mesh stiffness and damping perturbed, driven by a first-order motor on a drive profile,
-Gaussian DTE noise) offline, with the drive samples the rig would send, in memory or as a bag."""
+"""Short rig runs made in a test (``hil.offline_rig``: the rig simulator's drive samples and measured
+stream, offline), in memory or as a bag."""
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from gear_dynamics.analysis.rig_validation import Signal
-from gear_dynamics.hil.dynamometer import FirstOrderMotor, MeasuredStream
+from gear_dynamics.hil.offline_rig import offline_run
 from gear_dynamics.hil.profiles import run_up
 
 T0_NS = 1_800_000_000 * 10**9
@@ -16,28 +11,16 @@ MESH = "first"
 
 
 def rig_run(*, duration=1.2, start_rpm=800.0, end_rpm=2400.0, ramp_s=0.8, brake=20.0, stiffness_error=0.05,
-            damping_error=0.1, noise=1e-7, seed=3, motor_tau=0.05, drive_rate_hz=200.0, model="amt_two_speed"):
-    """(drive samples ((stamp s, speed, motor torque, brake torque), ...) from t = 0 s, the measured
-    MeshStateBlock arrays per block [(start s, arrays)], sample period s) of a run-up then hold."""
-    profile = run_up(start_rpm, end_rpm, ramp_s, hold_s=duration, brake_torque=brake)
-    stream = MeasuredStream(model, profile, motor_tau, stiffness_error=stiffness_error, damping_error=damping_error,
-                            noise_dte=noise, seed=seed, brake_dof="gear4.theta")
-    blocks = []
-    while stream.k * stream.block_s < duration - 1e-12:
-        k, ta, out = stream.next_block()
-        blocks.append((ta, out[MESH]))
-    motor = FirstOrderMotor(profile, motor_tau)
-    drive = []
-    for t in np.arange(0.0, duration + 0.1, 1.0 / drive_rate_hz):
-        drive.append((float(t), motor.speed(float(t)), 0.0, profile.at(float(t)).brake_torque))
-    return tuple(drive), blocks, stream.sample_period
+            damping_error=0.1, noise=1e-7, seed=3):
+    """(drive samples, measured blocks, sample period s) of a run-up then hold of the rig simulator."""
+    run = offline_run(run_up(start_rpm, end_rpm, ramp_s, hold_s=duration, brake_torque=brake), duration,
+                      stiffness_error=stiffness_error, damping_error=damping_error, noise_dte=noise, seed=seed)
+    return run.drive, run.blocks, run.sample_period
 
 
 def measured_signal(blocks, sample_period) -> Signal:
-    t = np.concatenate([ta + np.arange(len(a[0])) * sample_period for ta, a in blocks])
-    x = np.concatenate([a[0] for _, a in blocks])
-    phase = np.concatenate([a[5] for _, a in blocks])
-    speed = np.concatenate([a[3] for _, a in blocks])
+    from gear_dynamics.hil.offline_rig import OfflineRun
+    t, x, phase, speed = OfflineRun((), blocks, sample_period, MESH).measured()
     return Signal(t, x, phase, speed, "dte")
 
 
@@ -76,6 +59,3 @@ def write_rig_bag(path, drive, blocks, sample_period) -> None:
         for ns, topic, m in sorted(msgs, key=lambda x: x[0]):
             bag.write(topic, serialize_message(m), ns)
 
-
-def rpm(w: float) -> float:
-    return w * 60.0 / (2.0 * math.pi)

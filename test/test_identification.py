@@ -164,7 +164,7 @@ def test_a_run_with_other_perturbations_is_recovered_likewise():
     k, c = res.estimates
     assert k.ci_low <= 0.96 <= k.ci_high and k.profile_ok and abs(k.value - 0.96) < 0.005
     assert abs(c.value - 1.25) < 0.025 and c.identifiable and not c.ci_low <= 1.10 <= c.ci_high
-    assert c.ci_low <= 1.25 <= c.ci_high or (not c.profile_ok and "understates" in c.note)
+    assert c.ci_low <= 1.25 <= c.ci_high or (not c.profile_ok and "not reliable" in c.note)
 
 
 def test_a_parameter_without_effect_on_the_run_is_not_identifiable(run):
@@ -214,3 +214,13 @@ def test_dask_workers_give_the_serial_numbers(run):
     for a, b in zip(serial.estimates, parallel.estimates):
         assert a.value == b.value and a.ci_low == b.ci_low and math.isfinite(a.std_error)
     assert parallel.replays == serial.replays
+
+
+def test_validate_bag_states_the_smallest_errors_the_bag_reveals(bag, capsys):
+    code, out, err = _cli(["validate-bag", str(bag), "--model", "amt_two_speed", "--discard", "0.3",
+                           "--sensitivity"], capsys)
+    assert code == 0, err
+    line = next(ln for ln in out.splitlines() if ln.startswith("sensitivity: "))
+    found = dict(re.findall(r"(meshes\[\*\]\.\w+) \(scale\) \+-([0-9.]+) %", line))
+    # a 30 % stiffness error is far above what this 1.2 s bag reveals; the damping is seen less well
+    assert 0 < float(found["meshes[*].stiffness"]) < 10 and 0 < float(found["meshes[*].damping"]) < 30

@@ -407,8 +407,8 @@ def _profile(ev: Evaluator, theta, est, cov, bread, params, settings: FitSetting
             e.profile_ok = False
             e.note = (e.note + "; " if e.note else "") + (
                 "the cost profile is not the quadratic the interval assumes (rise x "
-                + "/".join(f"{r:.2f}" for r in ratios) + " at the interval's ends): a model error or a rough "
-                "cost, the interval understates the uncertainty")
+                + "/".join(f"{r:.2f}" for r in ratios) + " of it at the interval's ends): the interval is not "
+                "reliable (a model error, or a cost that is not smooth on the scale of the Jacobian's step)")
 
 
 def identify(problem: Problem, settings: FitSettings | None = None, *, client=None, progress: bool = False,
@@ -471,6 +471,28 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client=No
     return res
 
 
+def detectable_errors(problem: Problem, settings: FitSettings | None = None, client=None) -> list[dict]:
+    """The smallest error of each parameter this run would reveal, without a fit: the 95 % interval
+    half-width at the file's values (the Jacobian and the residual there, Newey-West as in
+    ``identify``; the residual there holds the model's error too, so this errs on the large side).
+    One replay per parameter beyond the file's."""
+    from scipy.stats import t as student_t
+    settings = settings or FitSettings()
+    params = list(problem.params)
+    ev = Evaluator(problem, client)
+    theta = np.array([p.initial for p in params], float)
+    J = _jacobian(ev, theta, params, settings.rel_step)
+    r = ev.residual(theta)
+    cov, _, _ = _covariance_of_effective(J, r, 1 if problem.residual == "time" else problem.orders + 1,
+                                         settings.lags)
+    m, n = J.shape
+    tq = float(student_t.ppf(0.5 + settings.confidence / 2, m - n))
+    return [{"parameter": p.label, "value": p.initial,
+             "detectable": float(tq * math.sqrt(cov[i, i])) if math.isfinite(cov[i, i]) else math.inf,
+             "relative": float(tq * math.sqrt(cov[i, i]) / abs(p.initial)) if p.initial and
+             math.isfinite(cov[i, i]) else math.inf} for i, p in enumerate(params)]
+
+
 def _estimates(params, theta, cov, J, tq, ref, active):
     n = len(params)
     var = np.diag(cov).copy()
@@ -518,4 +540,4 @@ def make_problem(replay, data: dict, source: str, params, t, x, phase=None, *, r
 
 
 __all__ = ["FitParameter", "FitSettings", "Problem", "Estimate", "IdentificationResult", "IdentificationError",
-           "identify", "make_problem", "evaluate", "harmonic_table"]
+           "identify", "make_problem", "evaluate", "harmonic_table", "detectable_errors"]

@@ -107,7 +107,12 @@ def run(args) -> int:
                 "model run": f"LiveModel, {cfg.drive_mode} drive, sample period {cfg.sample_period:g} s, blocks of "
                              f"{cfg.block_duration:g} s, input delay as gear_model; {diverged} diverged blocks",
                 "discarded start": f"{args.discard:g} s"}
+    if args.sensitivity is not None:
+        res.info["sensitivity (95 %, smallest errors this bag reveals)"] = _sensitivity(args, drive, t0_ns, measured,
+                                                                                      mesh)
     print("\n".join(summary_lines(res)))
+    if args.sensitivity is not None:
+        print("sensitivity: " + res.info["sensitivity (95 %, smallest errors this bag reveals)"])
     if args.report:
         path = write_report(res, args.report, title=f"Model versus rig: {Path(args.bag).name}, {args.model}")
         print(f"report: {path}")
@@ -120,6 +125,21 @@ def run(args) -> int:
     return 0
 
 
+def _sensitivity(args, drive, t0_ns, measured, mesh) -> str:
+    """The smallest mesh stiffness and damping errors (scales of every mesh's) the bag reveals, from the
+    identification's Jacobian at the file's values (analysis.identification.detectable_errors)."""
+    from gear_dynamics.analysis.fit_parameters import parse_parameters
+    from gear_dynamics.analysis.identification import detectable_errors, make_problem
+    from gear_dynamics.analysis.model_path import model_data
+    data, source = model_data(args.model)
+    params = parse_parameters(data, source, args.sensitivity or ["meshes[*].stiffness", "meshes[*].damping"],
+                              "--sensitivity")
+    sel = measured.t >= measured.t[0] + args.discard
+    replay = replay_for(args, drive, t0_ns, float(measured.t[-1]) + 0.1, mesh)
+    problem = make_problem(replay, data, source, params, measured.t[sel], measured.x[sel], measured.mesh_phase[sel])
+    return ", ".join(f"{d['parameter']} +-{100 * d['relative']:.3g} %" for d in detectable_errors(problem))
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("validate-bag", help="the model driven by a bag's /rig/drive versus its measured "
                               "signal: time and frequency domain verdicts, Markdown report with plots",
@@ -129,6 +149,9 @@ def register(subparsers) -> None:
     p.add_argument("--report", metavar="DIR", help="write DIR/report.md with PNG plots")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE ('-': stdout)")
     add_bag_options(p)
+    p.add_argument("--sensitivity", nargs="*", metavar="PATH", default=None,
+                   help="also state the smallest errors of these parameters the bag reveals (95 %%; default "
+                        "meshes[*].stiffness meshes[*].damping, as scales), from identify's Jacobian")
     add_model_run_options(p)
     g = p.add_argument_group("thresholds (default: docs/bags.md)")
     g.add_argument("--min-correlation", type=float)

@@ -1,0 +1,111 @@
+"""Identification of the demo's run: mesh stiffness and damping recovered from the rig simulator's
+measured stream, against the perturbation the simulator applied, and the wall time on Dask.
+
+    .venv/bin/python bench/bench_identify.py                 # the demo's +5 % stiffness, +10 % damping
+    .venv/bin/python bench/bench_identify.py --cases all     # and three other perturbations
+    .venv/bin/python bench/bench_identify.py --workers 0     # serial
+    .venv/bin/python bench/bench_identify.py --scan [--brake 20]   # the residuals along the stiffness scale
+
+The run is the demo profile of config/profiles/demo.yaml (run-up 0 -> 4366 rpm in 8 s against a
+100 N m brake, then the hold), computed offline by ``hil.offline_rig`` (the rig simulator's drive
+motor and measured stream, its default noise 1e-7 m), ``--duration`` s of it; the model is replayed
+from its drive samples by ``hil.replay.RigReplay`` and fitted by ``analysis.identification``
+(``meshes[*].stiffness`` and ``meshes[*].damping`` as scales, the segment from 0.5 s). Targets
+(issue 18): stiffness within 0.5 % and damping within 2 % of the truth, each inside its 95 %
+interval, the fit in at most 60 s wall on 2 workers.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+CASES = {"demo": (0.05, 0.10), "softer": (-0.04, 0.25), "stiffer": (0.12, -0.20), "damped": (0.02, 0.40)}
+
+
+def fit_case(stiffness_error, damping_error, duration, client, seed):
+    from gear_dynamics.analysis.fit_parameters import parse_parameters
+    from gear_dynamics.analysis.identification import FitSettings, identify, make_problem
+    from gear_dynamics.analysis.model_path import model_data
+    from gear_dynamics.hil.offline_rig import offline_run
+    from gear_dynamics.hil.profiles import run_up
+    from gear_dynamics.hil.replay import RigReplay
+    t0 = time.perf_counter()
+    run = offline_run(run_up(0.0, 4366.0, 8.0, hold_s=600.0, brake_torque=100.0), duration,
+                      stiffness_error=stiffness_error, damping_error=damping_error, seed=seed)
+    t, x, phase, _ = run.measured()
+    t_run = time.perf_counter() - t0
+    data, source = model_data("amt_two_speed")
+    params = parse_parameters(data, source, ["meshes[*].stiffness", "meshes[*].damping"])
+    sel = t >= 0.5
+    t0 = time.perf_counter()
+    replay = RigReplay(run.drive, float(t[-1]) + 0.1, "first", "dte", {"input_delay": 0.0})
+    problem = make_problem(replay, data, source, params, t[sel], x[sel], phase[sel])
+    res = identify(problem, FitSettings(), client=client, progress=True, phase=phase[sel])
+    return res, t_run, time.perf_counter() - t0
+
+
+def scan(brake: float) -> None:
+    """RMS of the time residual and of the order residual along the stiffness scale (damping at its
+    true scale) on the 1.2 s run of test/test_identification.py (run-up 800 -> 2400 rpm in 0.8 s,
+    against ``brake`` N m; 100 in the test): where is each one's minimum, is it smooth?"""
+    import numpy as np
+
+    from gear_dynamics.analysis.fit_parameters import parse_parameters
+    from gear_dynamics.analysis.identification import Evaluator, make_problem
+    from gear_dynamics.analysis.model_path import model_data
+    from gear_dynamics.hil.offline_rig import offline_run
+    from gear_dynamics.hil.profiles import run_up
+    from gear_dynamics.hil.replay import RigReplay
+    run = offline_run(run_up(800.0, 2400.0, 0.8, hold_s=1.2, brake_torque=brake), 1.2, seed=3)
+    t, x, phase, _ = run.measured()
+    data, source = model_data("amt_two_speed")
+    params = parse_parameters(data, source, ["meshes[*].stiffness", "meshes[*].damping"])
+    sel = t >= 0.3
+    replay = RigReplay(run.drive, float(t[-1]) + 0.1, "first", "dte", {"input_delay": 0.0})
+    evs = {kind: Evaluator(make_problem(replay, data, source, params, t[sel], x[sel], phase[sel], residual=kind))
+           for kind in ("time", "orders")}
+    print(f"brake {brake:g} N m; damping scale 1.10, stiffness truth 1.05")
+    print("stiffness scale | time residual RMS, m | order residual RMS, m")
+    for k in [0.96, 0.98, 1.0, 1.01, 1.02, 1.03, 1.04, 1.045, 1.05, 1.055, 1.06, 1.08, 1.10]:
+        rms = {kind: float(np.sqrt(np.mean(ev.residual(np.array([k, 1.1])) ** 2)) * ev.problem.ref)
+               for kind, ev in evs.items()}
+        print(f"{k:.3f} | {rms['time']:.4e} | {rms['orders']:.4e}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cases", default="demo", help="comma-separated of " + ", ".join(CASES) + ", or all")
+    ap.add_argument("--duration", type=float, default=10.0, help="s of the demo run fitted (default 10)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1, help="the rig simulator's noise seed (its default 1)")
+    ap.add_argument("--scan", action="store_true", help="only the residuals along the stiffness scale")
+    ap.add_argument("--brake", type=float, default=100.0, help="--scan: brake torque, N m (default 100)")
+    args = ap.parse_args()
+    if args.scan:
+        scan(args.brake)
+        return 0
+    names = list(CASES) if args.cases == "all" else args.cases.split(",")
+    from gear_dynamics.cli._dask import dask_client
+    met = True
+    with dask_client("bench_identify", None, args.workers) as (client, where):
+        for name in names:
+            ke, ce = CASES[name]
+            res, t_run, t_fit = fit_case(ke, ce, args.duration, client, args.seed)
+            print(f"{name}: rig simulator stiffness {ke:+.0%}, damping {ce:+.0%}; {args.duration:g} s run "
+                  f"(made in {t_run:.1f} s); fit {t_fit:.1f} s wall ({where}), {res.replays} replays, "
+                  f"NRMSE {res.nrmse_before:.4f} -> {res.nrmse_after:.4f}, {res.message}")
+            for e, truth, tol in zip(res.estimates, (1 + ke, 1 + ce), (0.005, 0.02)):
+                inside = e.ci_low <= truth <= e.ci_high
+                ok = e.identifiable and inside and abs(e.value - truth) <= tol * truth
+                met &= ok
+                prof = "/".join(f"{r:.2f}" for _, _, r in e.profile)
+                print(f"  {e.label}: {e.value:.5f} [{e.ci_low:.5f}, {e.ci_high:.5f}] truth {truth:.3f}: error "
+                      f"{100 * (e.value / truth - 1):+.2f} %, {'inside' if inside else 'OUTSIDE'} its interval; "
+                      f"profile {prof}; {'met' if ok else 'NOT MET'}")
+            if t_fit > 60.0:
+                print(f"  wall time {t_fit:.1f} s > 60 s: NOT MET")
+    return 0 if met else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
