@@ -4,6 +4,7 @@ measured stream, against the perturbation the simulator applied, and the wall ti
     .venv/bin/python bench/bench_identify.py                 # the demo's +5 % stiffness, +10 % damping
     .venv/bin/python bench/bench_identify.py --cases all     # and three other perturbations
     .venv/bin/python bench/bench_identify.py --workers 0     # serial
+    .venv/bin/python bench/bench_identify.py --run test --cases all   # the test's 1.2 s run
     .venv/bin/python bench/bench_identify.py --scan [--brake 20]   # the residuals along the stiffness scale
 
 The run is the demo profile of config/profiles/demo.yaml (run-up 0 -> 4366 rpm in 8 s against a
@@ -22,7 +23,13 @@ import time
 CASES = {"demo": (0.05, 0.10), "softer": (-0.04, 0.25), "stiffer": (0.12, -0.20), "damped": (0.02, 0.40)}
 
 
-def fit_case(stiffness_error, damping_error, duration, client, seed):
+RUNS = {  # profile (run_up arguments), fitted from (s)
+    "demo": (dict(start_rpm=0.0, end_rpm=4366.0, ramp_s=8.0, hold_s=600.0, brake_torque=100.0), 0.5),
+    "test": (dict(start_rpm=800.0, end_rpm=2400.0, ramp_s=0.8, hold_s=600.0, brake_torque=100.0), 0.3),
+}
+
+
+def fit_case(stiffness_error, damping_error, duration, client, seed, run_name="demo"):
     from gear_dynamics.analysis.fit_parameters import parse_parameters
     from gear_dynamics.analysis.identification import FitSettings, identify, make_problem
     from gear_dynamics.analysis.model_path import model_data
@@ -30,13 +37,14 @@ def fit_case(stiffness_error, damping_error, duration, client, seed):
     from gear_dynamics.hil.profiles import run_up
     from gear_dynamics.hil.replay import RigReplay
     t0 = time.perf_counter()
-    run = offline_run(run_up(0.0, 4366.0, 8.0, hold_s=600.0, brake_torque=100.0), duration,
-                      stiffness_error=stiffness_error, damping_error=damping_error, seed=seed)
+    profile, start = RUNS[run_name]
+    run = offline_run(run_up(**profile), duration, stiffness_error=stiffness_error, damping_error=damping_error,
+                      seed=seed)
     t, x, phase, _ = run.measured()
     t_run = time.perf_counter() - t0
     data, source = model_data("amt_two_speed")
     params = parse_parameters(data, source, ["meshes[*].stiffness", "meshes[*].damping"])
-    sel = t >= 0.5
+    sel = t >= start
     t0 = time.perf_counter()
     replay = RigReplay(run.drive, float(t[-1]) + 0.1, "first", "dte", {"input_delay": 0.0})
     problem = make_problem(replay, data, source, params, t[sel], x[sel], phase[sel])
@@ -75,12 +83,15 @@ def scan(brake: float) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", default="demo", help="comma-separated of " + ", ".join(CASES) + ", or all")
-    ap.add_argument("--duration", type=float, default=10.0, help="s of the demo run fitted (default 10)")
+    ap.add_argument("--run", choices=sorted(RUNS), default="demo",
+                    help="demo: the demo profile; test: the 1.2 s run of test/test_identification.py")
+    ap.add_argument("--duration", type=float, default=None, help="s of the run (default: demo 10, test 1.2)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1, help="the rig simulator's noise seed (its default 1)")
     ap.add_argument("--scan", action="store_true", help="only the residuals along the stiffness scale")
     ap.add_argument("--brake", type=float, default=100.0, help="--scan: brake torque, N m (default 100)")
     args = ap.parse_args()
+    args.duration = args.duration or (10.0 if args.run == "demo" else 1.2)
     if args.scan:
         scan(args.brake)
         return 0
@@ -90,7 +101,7 @@ def main() -> int:
     with dask_client("bench_identify", None, args.workers) as (client, where):
         for name in names:
             ke, ce = CASES[name]
-            res, t_run, t_fit = fit_case(ke, ce, args.duration, client, args.seed)
+            res, t_run, t_fit = fit_case(ke, ce, args.duration, client, args.seed, args.run)
             print(f"{name}: rig simulator stiffness {ke:+.0%}, damping {ce:+.0%}; {args.duration:g} s run "
                   f"(made in {t_run:.1f} s); fit {t_fit:.1f} s wall ({where}), {res.replays} replays, "
                   f"NRMSE {res.nrmse_before:.4f} -> {res.nrmse_after:.4f}, {res.message}")

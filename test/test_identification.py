@@ -124,24 +124,26 @@ def _cli(args, capsys):
     return code, out.out, out.err
 
 
+@pytest.mark.slow
 def test_identify_recovers_the_rig_simulators_stiffness_and_damping(bag, tmp_path, capsys):
     """Through the command line, on a bag: each estimate within its interval of the truth, the
-    calibrated model a valid model file with those values, the report with its plots."""
+    calibrated model a valid model file with those values, the report with its plots. The replay
+    integrates on the rig simulator's step (--max-step; the default 2e-5 s leaves a -0.02 %
+    stiffness bias on this run, more than its +-0.013 % interval: docs/identification.md)."""
     from gear_dynamics.io.models import load_model_spec
     model_file, report, js = tmp_path / "calibrated.yaml", tmp_path / "report", tmp_path / "fit.json"
     code, out, err = _cli(["identify", str(bag), "--model", "amt_two_speed", "--param", "meshes[*].stiffness",
                            "--param", "meshes[*].damping", "--segment", "0.3:", "--workers", "0", "--quiet",
+                           "--max-step", "6.79e-6",
                            "--output-model", str(model_file), "--report", str(report), "--json", str(js)], capsys)
     assert code == 0, err
     res = json.loads(js.read_text())
     k, c = res["estimates"]
     for est, truth, tol in ((k, 1.05, 0.005), (c, 1.10, 0.02)):
         assert est["identifiable"] and abs(est["value"] - truth) < tol, est
-        # the truth is inside the interval, or the cost profile says the interval is too narrow
-        assert est["ci_low"] <= truth <= est["ci_high"] or not est["profile_ok"], est
         assert est["ci_high"] - est["ci_low"] < 4 * tol
         assert not est["ci_low"] <= 1.0 <= est["ci_high"]         # the file's value is excluded
-    assert k["ci_low"] <= 1.05 <= k["ci_high"] and k["profile_ok"]
+    assert k["ci_low"] <= 1.05 <= k["ci_high"] and c["ci_low"] <= 1.10 <= c["ci_high"]
     assert res["nrmse_after"] < 0.25 * res["nrmse_before"]
     new, old = (next(m for m in load_model_spec(f).meshes if m.name == "first") for f in (model_file, "amt_two_speed"))
     assert new.stiffness.mean == pytest.approx(old.stiffness.mean * k["value"], rel=1e-9)

@@ -69,8 +69,12 @@ class RigReplay:
             raise ConfigError("replay", "drive", "no samples", "drive samples to drive the model")
         before = [x for x in samples if x.stamp <= 0.0]
         s = self.setting
+        # a bag's stamps are whole nanoseconds: a sample stamped at a block's end (less the delay) is
+        # that block's, whichever way the float rounding of the stream times falls (without the half
+        # nanosecond, a run with drive samples on the block grid lost one sample in some blocks and
+        # not in others: a 5 ms speed lag now and then, which biased identify's damping by +0.8 %)
         di = DriveInput(max_speed=s("max_speed", 1600.0), max_torque=s("max_torque", 5000.0),
-                        input_delay=s("input_delay", 0.04), input_timeout=s("input_timeout", 0.5),
+                        input_delay=s("input_delay", 0.04) - 0.5e-9, input_timeout=s("input_timeout", 0.5),
                         safe_ramp=s("safe_ramp", 2.0), initial=before[-1] if before else samples[0])
         for x in samples:
             di.offer(x)
