@@ -29,7 +29,8 @@ RUNS = {  # profile (run_up arguments), fitted from (s)
 }
 
 
-def fit_case(stiffness_error, damping_error, duration, client, seed, run_name="demo"):
+def fit_case(stiffness_error, damping_error, duration, client, seed, run_name="demo", max_step=None, grid=0,
+             bounds=(0.5, 2.0)):
     from gear_dynamics.analysis.fit_parameters import parse_parameters
     from gear_dynamics.analysis.identification import FitSettings, identify, make_problem
     from gear_dynamics.analysis.model_path import model_data
@@ -43,12 +44,14 @@ def fit_case(stiffness_error, damping_error, duration, client, seed, run_name="d
     t, x, phase, _ = run.measured()
     t_run = time.perf_counter() - t0
     data, source = model_data("amt_two_speed")
-    params = parse_parameters(data, source, ["meshes[*].stiffness", "meshes[*].damping"])
+    names = [f"meshes[*].{p}={bounds[0]}:{bounds[1]}" for p in ("stiffness", "damping")]
+    params = parse_parameters(data, source, names)
     sel = t >= start
     t0 = time.perf_counter()
-    replay = RigReplay(run.drive, float(t[-1]) + 0.1, "first", "dte", {"input_delay": 0.0})
+    settings = {"input_delay": 0.0, **({"max_step": max_step} if max_step else {})}
+    replay = RigReplay(run.drive, float(t[-1]) + 0.1, "first", "dte", settings)
     problem = make_problem(replay, data, source, params, t[sel], x[sel], phase[sel])
-    res = identify(problem, FitSettings(), client=client, progress=True, phase=phase[sel])
+    res = identify(problem, FitSettings(start_grid=grid), client=client, progress=True, phase=phase[sel])
     return res, t_run, time.perf_counter() - t0
 
 
@@ -88,6 +91,10 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=None, help="s of the run (default: demo 10, test 1.2)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1, help="the rig simulator's noise seed (its default 1)")
+    ap.add_argument("--start-grid", type=int, default=0, help="identify's start grid (values a parameter)")
+    ap.add_argument("--bounds", default="0.5:2", help="LOW:HIGH of both scales (default 0.5:2)")
+    ap.add_argument("--max-step", type=float, default=None, help="the replay's longest RK4 step, s (default: "
+                    "gear_model's 2e-5)")
     ap.add_argument("--scan", action="store_true", help="only the residuals along the stiffness scale")
     ap.add_argument("--brake", type=float, default=100.0, help="--scan: brake torque, N m (default 100)")
     args = ap.parse_args()
@@ -101,7 +108,8 @@ def main() -> int:
     with dask_client("bench_identify", None, args.workers) as (client, where):
         for name in names:
             ke, ce = CASES[name]
-            res, t_run, t_fit = fit_case(ke, ce, args.duration, client, args.seed, args.run)
+            res, t_run, t_fit = fit_case(ke, ce, args.duration, client, args.seed, args.run, args.max_step,
+                                         args.start_grid, tuple(float(b) for b in args.bounds.split(":")))
             print(f"{name}: rig simulator stiffness {ke:+.0%}, damping {ce:+.0%}; {args.duration:g} s run "
                   f"(made in {t_run:.1f} s); fit {t_fit:.1f} s wall ({where}), {res.replays} replays, "
                   f"NRMSE {res.nrmse_before:.4f} -> {res.nrmse_after:.4f}, {res.message}")

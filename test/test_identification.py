@@ -226,3 +226,23 @@ def test_validate_bag_states_the_smallest_errors_the_bag_reveals(bag, capsys):
     found = dict(re.findall(r"(meshes\[\*\]\.\w+) \(scale\) \+-([0-9.]+) %", line))
     # a 30 % stiffness error is far above what this 1.2 s bag reveals; the damping is seen less well
     assert 0 < float(found["meshes[*].stiffness"]) < 10 and 0 < float(found["meshes[*].damping"]) < 30
+
+
+class FrequencyReplay(ClosedFormReplay):
+    """x = sin(f phi / 20): the cost in f has a local minimum every ~0.1."""
+
+    def signal(self, v):
+        return np.sin(v["f"] * self.phase / 20.0)
+
+
+def test_a_start_grid_finds_the_minimum_a_local_fit_misses():
+    rp = FrequencyReplay()
+    x = rp.signal({"f": 1.3}) + np.random.default_rng(0).normal(0, 0.05, len(rp.t))
+    params = parse_parameters({"f": 1.0}, "frequency", ["f=0.5:2"])
+    problem = make_problem(rp, {"f": 1.0}, "frequency", params, rp.t, x, None, residual="time")
+    problem.offset = 0.0        # no dead time here (the one found with f = 1 is a wrong lock)
+    local = identify(problem, FitSettings(profile_points=()))
+    grid = identify(problem, FitSettings(profile_points=(), start_grid=61))
+    assert abs(local.estimates[0].value - 1.3) > 0.05          # stuck near the file's value
+    f = grid.estimates[0]
+    assert f.ci_low <= 1.3 <= f.ci_high and abs(f.value - 1.3) < 1e-3 and grid.replays >= 62

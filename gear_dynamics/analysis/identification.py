@@ -57,9 +57,9 @@ class FitSettings:
     profile_points: tuple = (-2.0, -1.0, 1.0, 2.0)   # multiples of the interval half-width
     profile_band: tuple = (0.5, 2.0)    # cost rise / quadratic at the interval's ends that agrees with it
     harmonics: int = 3              # mesh orders in the residual table
-    max_delay_s: float = 0.05       # dead-time search range, s
     xtol: float = 1e-5              # least_squares step tolerance on the scaled parameters
     lags: int | None = None         # Newey-West lags of the covariance (None: the rule; 0: independent residuals)
+    start_grid: int = 0             # > 1: start from the best of a grid of this many values a parameter
 
 
 @dataclass
@@ -431,13 +431,14 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client=No
         r0 = ev.residual(theta0)
         if ev.diverged:
             raise IdentificationError("the model diverges with its file's values on this bag's drive inputs")
+        start = _best_start(ev, theta0, params, settings.start_grid)
         jac_count = [0]
 
         def jac(z):
             jac_count[0] += 1
             return _jacobian(ev, z * d, params, settings.rel_step) * d
 
-        fit = least_squares(lambda z: ev.residual(z * d), theta0 / d, jac=jac,
+        fit = least_squares(lambda z: ev.residual(z * d), start / d, jac=jac,
                             bounds=(np.array([p.low for p in params]) / d, np.array([p.high for p in params]) / d),
                             method="trf", x_scale=1.0, max_nfev=settings.max_nfev, xtol=settings.xtol,
                             ftol=1e-10, gtol=1e-10)
@@ -491,6 +492,18 @@ def detectable_errors(problem: Problem, settings: FitSettings | None = None, cli
              "detectable": float(tq * math.sqrt(cov[i, i])) if math.isfinite(cov[i, i]) else math.inf,
              "relative": float(tq * math.sqrt(cov[i, i]) / abs(p.initial)) if p.initial and
              math.isfinite(cov[i, i]) else math.inf} for i, p in enumerate(params)]
+
+
+def _best_start(ev: Evaluator, theta0: np.ndarray, params, points: int) -> np.ndarray:
+    """The file's values, or the best (least squared residual) of them and a grid of ``points`` values
+    from each parameter's lower to its upper bound (points^n replays, in parallel): a long run-up can
+    hold a local minimum between the file's values and the rig's."""
+    if points < 2:
+        return theta0
+    axes = [np.linspace(p.low, p.high, points) for p in params]
+    grid = [theta0] + [np.array(v) for v in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(params))]
+    costs = [float(np.sum(((y - ev.problem.target) / ev.problem.ref) ** 2)) for y in ev.many(grid)]
+    return grid[int(np.argmin(costs))]
 
 
 def _estimates(params, theta, cov, J, tq, ref, active):

@@ -40,6 +40,8 @@ def register(subparsers) -> None:
                    help="orders (default): per window the mean and mesh-order amplitudes; time: the samples")
     p.add_argument("--window-cycles", type=int, default=8, help="mesh cycles a window of the order residual")
     p.add_argument("--max-nfev", type=int, default=20, help="residual evaluations of the fit (default 20)")
+    p.add_argument("--start-grid", type=int, default=0, metavar="G",
+                   help="start from the best of a grid of G values a parameter over its bounds (G^n replays)")
     p.add_argument("--json", nargs="?", const="-", metavar="FILE", help="write the results as JSON to FILE "
                    "(no FILE or '-': stdout)")
     p.add_argument("--output-model", metavar="FILE", help="write the calibrated model YAML to FILE")
@@ -111,7 +113,7 @@ def run(args) -> int:
     phase = measured.mesh_phase[sel] if args.residual == "orders" else None
     problem = ident.make_problem(replay, data, source, params, measured.t[sel], measured.x[sel], phase,
                                  residual=args.residual, window_cycles=args.window_cycles)
-    settings = ident.FitSettings(max_nfev=args.max_nfev)
+    settings = ident.FitSettings(max_nfev=args.max_nfev, start_grid=args.start_grid)
     with dask_client("identify", args.scheduler, args.workers) as (client, where):
         res = ident.identify(problem, settings, client=client, progress=not args.quiet, segment=seg,
                              phase=measured.mesh_phase[sel], unit=measured.unit)
