@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gear_dynamics.cli._dask import dask_client
 from gear_dynamics.errors import ConfigError
 from gear_dynamics.flags import SOURCE, count, finite, positive
 
@@ -122,27 +123,8 @@ def run(args) -> int:
                                 max_record_periods=args.max_record_periods)
     prefix = Path(args.output)
     t0 = time.perf_counter()
-    cluster = client = None
-    try:
-        if args.scheduler:
-            from distributed import Client
-            try:
-                client = Client(args.scheduler, timeout=10)
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError(SOURCE, "--scheduler", args.scheduler, f"a reachable Dask scheduler ({exc})") \
-                    from None
-        elif args.workers > 0:
-            from distributed import Client
-            cluster = sw.local_cluster(args.workers)
-            client = Client(cluster)
-        where = (f"scheduler {args.scheduler}" if args.scheduler else
-                 f"{args.workers} local worker processes" if args.workers else "serial")
+    with dask_client("sweep", args.scheduler, args.workers) as (client, where):
         result = sw.run_sweep(data, source, settings, client=client, progress=not args.quiet)
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
     elapsed = time.perf_counter() - t0
     _write(result, args, source, data, settings, checked)
     files = {"npz": str(checked[".npz"]), "csv": str(checked[".csv"]), "png": str(checked[".png"])}

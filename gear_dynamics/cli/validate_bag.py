@@ -23,19 +23,7 @@ import numpy as np
 
 from gear_dynamics.errors import ConfigError
 from gear_dynamics.flags import count, non_negative, number, positive
-
-SIGNALS = {"dte": "dte", "dte_rate": "dte_rate", "mesh_force": "force", "pinion_speed": "pinion_speed",
-           "gear_speed": "gear_speed"}
-UNITS = {"dte": "m", "dte_rate": "m/s", "mesh_force": "N", "pinion_speed": "rad/s", "gear_speed": "rad/s"}
-
-
-def _gear_model_defaults() -> dict:
-    """The live node's parameter defaults (one source of truth for live and offline runs)."""
-    try:
-        from gear_dynamics.nodes.gear_model import PARAMS
-        return {p.name: p.default for p in PARAMS}
-    except ImportError:
-        return {}
+from gear_dynamics.hil.replay import SIGNALS, UNITS
 
 
 def read_bag(bag, drive_topic: str, measured_topic: str, mesh: str | None, signal: str):
@@ -78,43 +66,19 @@ def measured_signal(blocks, t0_ns: int, signal: str):
                   UNITS.get(signal, ""))
 
 
-def run_model(args, drive, t0_ns: int, t_end: float, mesh: str):
-    """The live model offline over [0, t_end] s of stream time; returns (t, samples attr dict)."""
-    from gear_dynamics.hil.drive_input import DriveInput, DriveSample
-    from gear_dynamics.hil.live_model import LiveModel, LiveModelConfig
-    d = _gear_model_defaults()
+def replay_for(args, drive, t0_ns: int, t_end: float, mesh: str):
+    """The bag's run as a RigReplay: drive stamps relative to t0_ns, the gear_model settings given on
+    the command line (the node's defaults for the others)."""
+    from gear_dynamics.hil.replay import CONFIG_KEYS, INPUT_KEYS, RigReplay
+    samples = tuple(((ns - t0_ns) * 1e-9, w, tm, tb) for ns, w, tm, tb in drive)
+    settings = {k: getattr(args, k, None) for k in CONFIG_KEYS + INPUT_KEYS}
+    return RigReplay(samples, t_end, mesh, args.signal, {k: v for k, v in settings.items() if v is not None})
 
-    def opt(name, default):
-        v = getattr(args, name, None)
-        return v if v is not None else d.get(name, default)
-    samples = [DriveSample((ns - t0_ns) * 1e-9, w, tm, tb if math.isfinite(tb) else 0.0) for ns, w, tm, tb in drive]
-    before = [s for s in samples if s.stamp <= 0.0]
-    di = DriveInput(max_speed=opt("max_speed", 1600.0), max_torque=opt("max_torque", 5000.0),
-                    input_delay=opt("input_delay", 0.04), input_timeout=opt("input_timeout", 0.5),
-                    safe_ramp=opt("safe_ramp", 2.0), initial=before[-1] if before else samples[0])
-    for s in samples:
-        di.offer(s)
-    cfg = LiveModelConfig(model=args.model, drive_mode=opt("drive_mode", "speed"),
-                          motor_drive=opt("motor_drive", "motor"), brake_dof=opt("brake_dof", ""),
-                          damping_mesh="", sample_period=opt("sample_period", 5e-5),
-                          block_duration=opt("block_duration", 0.02),
-                          steps_per_mesh_period=opt("steps_per_mesh_period", 64), max_step=opt("max_step", 2e-5),
-                          actuation_delay=opt("actuation_delay", 0.06), source="validate-bag")
-    lm = LiveModel(cfg, di, t0=0.0)
-    meshes = [m.name for m in lm.spec.meshes]
-    if mesh not in meshes:
-        raise ConfigError(f"model {args.model}", "mesh", mesh, "a mesh of the model: " + ", ".join(meshes)
-                          + " (choose the measured mesh with --mesh)")
-    n_blocks = int(math.ceil(t_end / cfg.block_duration)) + 1
-    t, x, diverged = [], [], 0
-    attr = SIGNALS[args.signal]
-    for _ in range(n_blocks):
-        res = lm.step()
-        diverged += bool(res.diverged)
-        ms = res.block.mesh(mesh)
-        t.append(lm.stream_time(res.first_sample_index) + np.arange(len(ms.dte)) * cfg.sample_period)
-        x.append(np.asarray(getattr(ms, attr), float))
-    return np.concatenate(t), np.concatenate(x), cfg, diverged
+
+def run_model(args, drive, t0_ns: int, t_end: float, mesh: str):
+    """The live model offline over [0, t_end] s of stream time; returns (t, signal, config, diverged blocks)."""
+    out = replay_for(args, drive, t0_ns, t_end, mesh).run(args.model)
+    return out.t, out.x, out.config, out.diverged
 
 
 def run(args) -> int:
@@ -145,7 +109,12 @@ def run(args) -> int:
                 "model run": f"LiveModel, {cfg.drive_mode} drive, sample period {cfg.sample_period:g} s, blocks of "
                              f"{cfg.block_duration:g} s, input delay as gear_model; {diverged} diverged blocks",
                 "discarded start": f"{args.discard:g} s"}
+    if args.sensitivity is not None:
+        res.info["sensitivity (95 %, smallest errors this bag reveals)"] = _sensitivity(args, drive, t0_ns, measured,
+                                                                                      mesh)
     print("\n".join(summary_lines(res)))
+    if args.sensitivity is not None:
+        print("sensitivity: " + res.info["sensitivity (95 %, smallest errors this bag reveals)"])
     if args.report:
         path = write_report(res, args.report, title=f"Model versus rig: {Path(args.bag).name}, {args.model}")
         print(f"report: {path}")
@@ -174,6 +143,21 @@ def _check_outputs(args):
     return target
 
 
+def _sensitivity(args, drive, t0_ns, measured, mesh) -> str:
+    """The smallest mesh stiffness and damping errors (scales of every mesh's) the bag reveals, from the
+    identification's Jacobian at the file's values (analysis.identification.detectable_errors)."""
+    from gear_dynamics.analysis.fit_parameters import parse_parameters
+    from gear_dynamics.analysis.identification import detectable_errors, make_problem
+    from gear_dynamics.analysis.model_path import model_data
+    data, source = model_data(args.model)
+    params = parse_parameters(data, source, args.sensitivity or ["meshes[*].stiffness", "meshes[*].damping"],
+                              "--sensitivity")
+    sel = measured.t >= measured.t[0] + args.discard
+    replay = replay_for(args, drive, t0_ns, float(measured.t[-1]) + 0.1, mesh)
+    problem = make_problem(replay, data, source, params, measured.t[sel], measured.x[sel], measured.mesh_phase[sel])
+    return ", ".join(f"{d['parameter']} +-{100 * d['relative']:.3g} %" for d in detectable_errors(problem))
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("validate-bag", help="the model driven by a bag's /rig/drive versus its measured "
                               "signal: time and frequency domain verdicts, Markdown report with plots",
@@ -182,20 +166,11 @@ def register(subparsers) -> None:
     p.add_argument("--model", required=True, help="model: reference name (amt_two_speed, ...) or YAML path")
     p.add_argument("--report", metavar="DIR", help="write DIR/report.md with PNG plots")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE ('-': stdout)")
-    p.add_argument("--measured-topic", default="/rig/measured", help="MeshStateBlock topic of the measurement")
-    p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
-    p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
-    p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
-    p.add_argument("--discard", type=non_negative("s"), default=0.5,
-                   help="seconds of start transient left out (default 0.5)")
-    g = p.add_argument_group("model run (default: the gear_model node's parameters)")
-    g.add_argument("--drive-mode", choices=("speed", "torque"))
-    g.add_argument("--brake-dof")
-    g.add_argument("--sample-period", type=positive("s", high=1.0))
-    g.add_argument("--block-duration", type=positive("s", high=10.0))
-    g.add_argument("--input-delay", type=non_negative("s", high=10.0))
-    g.add_argument("--max-step", type=positive("s", high=1.0))
-    g.add_argument("--steps-per-mesh-period", type=count(4, 10**5))
+    add_bag_options(p)
+    p.add_argument("--sensitivity", nargs="*", metavar="PATH", default=None,
+                   help="also state the smallest errors of these parameters the bag reveals (95 %%; default "
+                        "meshes[*].stiffness meshes[*].damping, as scales), from identify's Jacobian")
+    add_model_run_options(p)
     g = p.add_argument_group("thresholds (default: docs/bags.md)")
     g.add_argument("--min-correlation", type=number(-1.0, 1.0, what="correlation"))
     g.add_argument("--max-nrmse", type=positive(what="ratio"))
@@ -205,3 +180,26 @@ def register(subparsers) -> None:
     g.add_argument("--max-delay-s", type=non_negative("s", high=10.0))
     g.add_argument("--harmonics", type=count(1, 100))
     p.set_defaults(run=run)
+
+
+def add_bag_options(p) -> None:
+    """The bag's topics, mesh, signal and start transient (validate-bag and identify)."""
+    p.add_argument("--measured-topic", default="/rig/measured", help="MeshStateBlock topic of the measurement")
+    p.add_argument("--drive-topic", default="/rig/drive", help="DriveState topic that drives the model")
+    p.add_argument("--mesh", help="mesh to compare (default: the first mesh name in the measured topic)")
+    p.add_argument("--signal", choices=sorted(SIGNALS), default="dte", help="output compared (default dte)")
+    p.add_argument("--discard", type=non_negative("s"), default=0.5,
+                   help="seconds of start transient left out (default 0.5)")
+
+
+def add_model_run_options(p, input_delay: float | None = None) -> None:
+    """The replay's gear_model settings (default: the node's parameters; ``input_delay`` another default)."""
+    g = p.add_argument_group("model run (default: the gear_model node's parameters)")
+    g.add_argument("--drive-mode", choices=("speed", "torque"))
+    g.add_argument("--brake-dof")
+    g.add_argument("--sample-period", type=positive("s", high=1.0))
+    g.add_argument("--block-duration", type=positive("s", high=10.0))
+    g.add_argument("--input-delay", type=non_negative("s", high=10.0), default=input_delay,
+                   help=None if input_delay is None else f"s (default {input_delay:g})")
+    g.add_argument("--max-step", type=positive("s", high=1.0))
+    g.add_argument("--steps-per-mesh-period", type=count(4, 10**5))
