@@ -265,6 +265,53 @@ def test_random_models_cover_every_kind():
     assert expected <= seen, f"not covered: {sorted(expected - seen)}"
 
 
+# -- tooth faults: the stiffness window in both kernels -----------------------------------------------------
+def _faulted_pair():
+    """A speed-driven SI spur pair with two tooth faults on its mesh (pinion and gear: the product)."""
+    faults = [{"name": "crack", "gear": "pinion", "tooth": 2, "loss": 0.2},
+              {"name": "spall", "gear": "gear", "tooth": 5, "loss": 0.1, "window": {"start": -0.25, "length": 1.5}}]
+    data = {"model": {"name": "faulted_pair", "units": "SI"},
+            "bodies": [{"name": "pinion", "inertia": 2e-3, "base_radius": 0.03},
+                       {"name": "gear", "inertia": 8e-3, "base_radius": 0.06}],
+            "meshes": [{"name": "mesh", "type": "spur", "pinion": "pinion", "gear": "gear", "teeth_pinion": 4,
+                        "teeth_gear": 8, "stiffness": {"mean": 1e8, "harmonics": [{"order": 1, "amplitude": 2e7}]},
+                        "damping": {"ratio": 0.05}, "backlash_half": 1e-6, "faults": faults}],
+            "loads": [{"name": "brake", "dof": "gear.theta", "type": "constant", "value": -50.0}],
+            "drives": [{"name": "motor", "dof": "pinion.theta", "mode": "speed", "value": 300.0}],
+            "initial_conditions": {"gear.theta": {"velocity": 150.0}}}
+    return compile_model(parse_model(data, "<faulted pair>"))
+
+
+@pytest.mark.parametrize("unrolled", [True, False])
+def test_tooth_faults_rk4_both_kernels(unrolled, monkeypatch, tmp_path):
+    """Two pinion revolutions (8 passes of the pinion's tooth, 2 of the gear's), RK4; the scalar
+    (unrolled) generated RK4 and the array one (as for models above UNROLL_MAX_LINES)."""
+    from gear_dynamics.model import codegen
+    if not unrolled:
+        monkeypatch.setenv("GEAR_DYNAMICS_KERNEL_CACHE", str(tmp_path))   # its own cache: same key, other module
+        monkeypatch.setattr(codegen, "UNROLL_MAX_LINES", 0)
+    model = _faulted_pair()
+    src = generate_source(model)
+    assert "g = tooth_fault_factor" in src and "g *= tooth_fault_factor" in src and "k0 *= g" in src
+    dt = 2e-6
+    block = 525 * 20 * dt                      # just over one pinion revolution (2 pi / 300 s) per block
+    compare(run_both(model, RK4(dt), block, 20 * dt), f"faulted pair rk4 unrolled={unrolled}")
+    model.set_fault_severity("crack", 0.5)      # a value: the same kernel, still equal
+    compare(run_both(model, RK4(dt), block, 20 * dt), "faulted pair rk4, severity 0.5")
+
+
+@pytest.mark.slow
+def test_tooth_faults_dormand_prince_both_kernels():
+    model = _faulted_pair()
+    out = run_both(model, DormandPrince(rtol=1e-8, atol=1e-14, events=True), 525 * 4e-5, 4e-5)
+    compare(out, "faulted pair dopri5")
+
+
+def test_a_tooth_fault_is_structure():
+    healthy = compile_model(_faulted_pair().spec.without_faults())
+    assert structure_key(healthy) != structure_key(_faulted_pair())
+
+
 # -- the kernel cache and the source -------------------------------------------------------------------------
 def test_values_share_a_kernel_structure_does_not():
     base = load_model("gear_pair")

@@ -64,6 +64,7 @@ from gear_dynamics.model.compiled import (
     LOAD_CONSTANT,
     LOAD_HARMONIC_MESH,
     LOAD_HARMONIC_TIME,
+    N_FAULT_PAR,
     SER_COS,
     SER_MEAN,
     CompiledModel,
@@ -129,6 +130,8 @@ def structure(model: CompiledModel) -> dict:
                      for i, fb in enumerate(spec.feedback)],
         "actuators": [{"name": ac.name, "line": int(a.act_line[i]), "dof": int(a.act_dof[i])}
                       for i, ac in enumerate(model.actuators)],
+        "faults": [{"name": f.name, "mesh": int(a.fault_mesh[i]), "dof": int(a.fault_dof[i])}
+                   for i, (_, f) in enumerate(spec.tooth_faults)],
         "runaway_mask": [int(x) for x in a.runaway_mask],
         "counts": [int(d[k]) for k in (DIM_NLINE, DIM_NMESH, DIM_NBRG, DIM_NLOAD, DIM_NDRIVE, DIM_NFB, DIM_NACT)],
     }
@@ -241,6 +244,7 @@ def _rhs_source(s: dict) -> list[str]:
             c(f"s{mi}_{j} = s{mi}_{j - 1} * c{mi}_1 + c{mi}_{j - 1} * s{mi}_1")
         _series(c, f"k{mi}", None, f"M.mesh_k[{mi}, ", m["k"], H, mi, "mesh stiffness")
         _series(c, f"e{mi}", f"de{mi}", f"M.mesh_e[{mi}, ", m["e"], H, mi, "transmission error")
+        _tooth_faults(c, s, mi)
     varying = [t for t in terms if t["varies"]]
     if varying:
         c.blank("phase-dependent line coefficients a(Phi), da/dPhi")
@@ -494,6 +498,17 @@ def _series(c: _Code, v: str, d: str | None, row: str, orders: list, H: int, mi:
         c(f"{d} = 0.0")
 
 
+def _tooth_faults(c: _Code, s: dict, mi: int) -> None:
+    """k(Phi) x the product of mesh mi's tooth-fault factors, in kernel.mesh_fault_factor's order."""
+    faults = [(f, ft) for f, ft in enumerate(s["faults"]) if ft["mesh"] == mi]
+    for j, (f, ft) in enumerate(faults):
+        par = ", ".join(f"M.fault_par[{f}, {col}]" for col in range(N_FAULT_PAR))
+        c(f"g {'=' if j == 0 else '*='} tooth_fault_factor(M.fault_prof, y[{ft['dof']}], {par})",
+          f"tooth fault {ft['name']} on {s['dofs'][ft['dof']]}")
+    if faults:
+        c(f"k{mi} *= g", "faulty tooth's stiffness over its contact window")
+
+
 def _apply_along(c: _Code, s: dict, line: int, dof_i: int, coef) -> None:
     """Q += u along a mesh line (through its coefficients) or on one DOF; its power into p_ext."""
     n = s["n_dof"]
@@ -550,7 +565,7 @@ from gear_dynamics.model.kernel import (
     ACT_DT, ACT_T0, ACT_TSTEP, ACT_V0, DRV_RATE, DRV_T0, DRV_VALUE, FBO_DISP, FBO_S, FBO_SAT, FBO_SDOT, FBO_U,
     FBO_VEL, HIST_DISP, HIST_VEL, HM_N, HM_T0,
     OUT_CONTACT, OUT_DTE, OUT_FORCE, OUT_RATE, STATUS_NONFINITE, STATUS_OK, STATUS_RUNAWAY, event_values,
-    history_at, history_push, set_step_start,
+    history_at, history_push, set_step_start, tooth_fault_factor,
 )
 '''
 
@@ -627,7 +642,8 @@ def _scalar_rhs_source(s: dict, rhs_lines: list[str]) -> list[str]:
         ln = re.sub(r"\bM\.\w+\[[\w, +]+\]", param, code) + sep + comment
         out.append(ln)
     out.append("    return (" + ", ".join(f"dy_{i}" for i in range(ns)) + ",)")
-    out[1] = out[1].replace("def rhs_s(M, ", "def rhs_s(P, ")
+    # the values come from P; M stays for the tables read at a computed index (a tooth fault's profile)
+    out[1] = out[1].replace("def rhs_s(M, ", "def rhs_s(P, M, ")
     return out, list(params)
 
 
@@ -642,7 +658,7 @@ def _scalar_rk4_source(s: dict, params: list[str]) -> list[str]:
 
     def call(stage, ytxt, out):
         lo, fo = ("line_out", "fb_out") if out else ("line_tmp", "fb_tmp")
-        return (f"        {tup('k' + str(stage) + '_')}, = rhs_s(P, t + RK4_C[{stage}] * dt, ({ytxt},), drv, act, "
+        return (f"        {tup('k' + str(stage) + '_')}, = rhs_s(P, M, t + RK4_C[{stage}] * dt, ({ytxt},), drv, act, "
                 f"hist, hmeta, {lo}, {fo}, {out})")
     lines = ["@jit_kernel",
              "def rk4_run(M, y, t0, dt, n_steps, decim, drv, act, hist, hmeta,",

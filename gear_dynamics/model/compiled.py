@@ -26,7 +26,7 @@ from gear_dynamics.model.spec import ModelSpec
 # F = feedback terms, A = actuators, H = harmonic order, NS = n_state; nnz = CSR entries.
 # "none" is the marker for an absent index. Columns of 2-D arrays have names below.
 _FIELDS = (
-    ("dims", "int64[13]: the counts, indexed by DIM_*"),
+    ("dims", "int64[14]: the counts, indexed by DIM_*"),
     ("minv", "float[n]: 1 / mass or 1 / inertia of each DOF"),
     ("prescribed", "int64[n]: index of the speed drive that prescribes the DOF, none -1"),
     ("runaway_mask", "int64[NS]: 1 where |y| is checked against the runaway limit (velocities, "
@@ -73,13 +73,18 @@ _FIELDS = (
     ("fb_par", "float[F, 6]: columns FB_GD, FB_GV, FB_TAUD, FB_TAUV, FB_LIMIT (1e300 = none), FB_ENABLED"),
     ("act_line", "int64[A]: line an actuator pushes along, none -1"),
     ("act_dof", "int64[A]: DOF an actuator pushes on when act_line is none, none -1"),
+    ("fault_mesh", "int64[NF]: mesh whose stiffness a tooth fault scales"),
+    ("fault_dof", "int64[NF]: spin DOF of the gear that carries the faulty tooth"),
+    ("fault_par", "float[NF, 7]: columns FT_TEETH, FT_PHASE0, FT_START (tooth phase where the window opens, "
+                  "rad), FT_SPAN (window length, rad), FT_OFF, FT_NPROF (its profile in fault_prof), FT_SEVERITY"),
+    ("fault_prof", "float[sum of profile lengths]: each fault's loss profile over its window (times severity)"),
 )
 ModelArrays = namedtuple("ModelArrays", [name for name, _ in _FIELDS])
 ModelArrays.__doc__ = "Compiled model arrays.\n\n" + "\n".join(f"{n}: {d}" for n, d in _FIELDS)
 
 DIM_NDOF, DIM_NLINE, DIM_NMESH, DIM_NTERM, DIM_NBRG, DIM_NLOAD, DIM_NDRIVE, DIM_NFB, DIM_NINT, \
-    DIM_NSTATE, DIM_H, DIM_EOFF, DIM_NACT = range(13)
-N_DIMS = 13
+    DIM_NSTATE, DIM_H, DIM_EOFF, DIM_NACT, DIM_NFAULT = range(14)
+N_DIMS = 14
 
 LOAD_CONSTANT, LOAD_HARMONIC_MESH, LOAD_HARMONIC_TIME, LOAD_ROAD = range(4)
 DRIVE_TORQUE, DRIVE_SPEED = 0, 1
@@ -102,6 +107,9 @@ N_LOAD_PAR = 6
 # fb_par columns
 FB_GD, FB_GV, FB_TAUD, FB_TAUV, FB_LIMIT, FB_ENABLED = range(6)
 N_FB_PAR = 6
+# fault_par columns
+FT_TEETH, FT_PHASE0, FT_START, FT_SPAN, FT_OFF, FT_NPROF, FT_SEVERITY = range(7)
+N_FAULT_PAR = 7
 N_ENERGY = 4
 
 
@@ -150,6 +158,23 @@ class CompiledModel:
     def energy_offset(self) -> int:
         return int(self.arrays.dims[DIM_EOFF])
 
+    def fault_index(self, name: str) -> int:
+        """Index of the tooth fault ``name`` in the compiled arrays (compile order)."""
+        names = [f.name for _, f in self.spec.tooth_faults]
+        if name not in names:
+            raise UnknownNameError(f"no tooth fault named {name!r}; faults: {names}")
+        return names.index(name)
+
+    def set_fault_severity(self, name: str, severity: float) -> None:
+        """Set fault ``name``'s severity (stiffness_loss: the fraction lost, in [0, 1)) in place.
+
+        A value, not structure: the next block integrates with it, no kernel is rebuilt (a
+        fault that grows during a run is a sequence of blocks with growing severity).
+        """
+        if not 0.0 <= severity < 1.0:
+            raise ModelError(f"tooth fault {name!r}: severity {severity!r}: expected a number in [0, 1)")
+        self.arrays.fault_par[self.fault_index(name), FT_SEVERITY] = float(severity)
+
     def line_index(self, mesh: str, line: int | str = 0) -> int:
         matches = [li for li in self.lines if li.mesh == mesh]
         if not matches:
@@ -182,6 +207,20 @@ def _csr(matrix: np.ndarray):
         val.extend(row[nz].tolist())
         ptr.append(len(idx))
     return np.array(ptr, np.int64), np.array(idx, np.int64), np.array(val, np.float64)
+
+
+def _compile_faults(spec: ModelSpec, mesh_index: dict, dof: dict):
+    """fault_mesh, fault_dof, fault_par, fault_prof of every tooth fault (see ToothFault)."""
+    faults = spec.tooth_faults
+    fault_mesh = np.array([mesh_index[m] for m, _ in faults], np.int64)
+    fault_dof = np.array([dof[f.dof] for _, f in faults], np.int64)
+    fault_par = np.zeros((len(faults), N_FAULT_PAR))
+    prof = []
+    for i, (m, f) in enumerate(faults):
+        fault_par[i] = (f.teeth, spec.mesh(m).phase0, 2.0 * math.pi * (f.tooth + f.window_start),
+                        2.0 * math.pi * f.window_length, len(prof), len(f.profile), f.severity)
+        prof.extend(f.profile)
+    return fault_mesh, fault_dof, fault_par, np.array(prof, np.float64)
 
 
 def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
@@ -335,10 +374,11 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
             mask[i] = 1
     mask[2 * n:2 * n + n_int] = 1
 
+    fault_mesh, fault_dof, fault_par, fault_prof = _compile_faults(spec, mesh_index, dof)
     k_ptr, k_idx, k_val = _csr(K)
     c_ptr, c_idx, c_val = _csr(C)
-    dims = np.array([n, L, M, len(term_rows), B, len(loads), len(spec.drives), F, n_int, n_state, H, e_off, A],
-                    np.int64)
+    dims = np.array([n, L, M, len(term_rows), B, len(loads), len(spec.drives), F, n_int, n_state, H, e_off, A,
+                     len(fault_mesh)], np.int64)
     arrays = ModelArrays(
         dims=dims, minv=minv, prescribed=prescribed, runaway_mask=mask,
         runaway=np.array([spec.runaway_limit]),
@@ -362,6 +402,7 @@ def compile_model(spec: ModelSpec, actuators=()) -> CompiledModel:
         drive_dof=drive_dof, drive_mode=drive_mode,
         fb_line=fb_line, fb_dof=fb_dof, fb_par=fb_par,
         act_line=act_line, act_dof=act_dof,
+        fault_mesh=fault_mesh, fault_dof=fault_dof, fault_par=fault_par, fault_prof=fault_prof,
     )
     state_names = (tuple(names) + tuple(f"{nm}_dot" for nm in names)
                    + tuple(f"{li.mesh}.{li.name}.dte_integral" for li, r in zip(lines_info, line_rows) if r[7] >= 0)

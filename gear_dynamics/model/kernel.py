@@ -27,6 +27,7 @@ from gear_dynamics.model.compiled import (
     DIM_NBRG,
     DIM_NDOF,
     DIM_NDRIVE,
+    DIM_NFAULT,
     DIM_NFB,
     DIM_NLINE,
     DIM_NLOAD,
@@ -39,6 +40,13 @@ from gear_dynamics.model.compiled import (
     FB_LIMIT,
     FB_TAUD,
     FB_TAUV,
+    FT_NPROF,
+    FT_OFF,
+    FT_PHASE0,
+    FT_SEVERITY,
+    FT_SPAN,
+    FT_START,
+    FT_TEETH,
     LD_AMP,
     LD_C0,
     LD_C1,
@@ -101,10 +109,44 @@ def _series(coef, row, H, ws, m):
 
 
 @jit_kernel(inline="always")
+def tooth_fault_factor(prof, q, teeth, phase0, start, span, off, n_prof, severity):
+    """Stiffness factor 1 - severity x profile(s) of a tooth fault at its gear's angle q (rad).
+
+    The tooth phase u = teeth q + phase0 - start is reduced modulo one revolution (2 pi teeth);
+    inside the window [0, span) the profile (n_prof uniform samples from prof[off]) is
+    interpolated linearly, outside it the factor is 1. Arguments: ModelArrays.fault_par's columns.
+    """
+    rev = 2.0 * math.pi * teeth
+    u = teeth * q + phase0 - start
+    s = u - rev * math.floor(u / rev)
+    if s >= span or s < 0.0:
+        return 1.0
+    x = s / span * (n_prof - 1.0)
+    i = int(x)
+    if i >= n_prof - 1:
+        i = int(n_prof) - 2
+    w = x - i
+    j = int(off) + i
+    return 1.0 - severity * ((1.0 - w) * prof[j] + w * prof[j + 1])
+
+
+@jit_kernel(inline="always")
+def mesh_fault_factor(M, m, y):
+    """Product of the stiffness factors of mesh m's tooth faults (1.0 for a healthy mesh)."""
+    g = 1.0
+    for f in range(M.dims[DIM_NFAULT]):
+        if M.fault_mesh[f] == m:
+            g *= tooth_fault_factor(M.fault_prof, y[M.fault_dof[f]], M.fault_par[f, FT_TEETH],
+                                    M.fault_par[f, FT_PHASE0], M.fault_par[f, FT_START], M.fault_par[f, FT_SPAN],
+                                    M.fault_par[f, FT_OFF], M.fault_par[f, FT_NPROF], M.fault_par[f, FT_SEVERITY])
+    return g
+
+
+@jit_kernel(inline="always")
 def mesh_phases(M, t, y, ws, mv, tv):
     """Evaluate every mesh's phase-periodic parameters and every term's coefficient once.
 
-    mv[m] = (phase, phase rate, k(Phi), e(Phi), de/dPhi); ws[m] = cos/sin(j Phi);
+    mv[m] = (phase, phase rate, k(Phi) x tooth-fault factor, e(Phi), de/dPhi); ws[m] = cos/sin(j Phi);
     tv[term] = (coefficient a(Phi), da/dPhi).
     """
     n = M.dims[DIM_NDOF]
@@ -129,6 +171,8 @@ def mesh_phases(M, t, y, ws, mv, tv):
             c, s = c * c1 - s * s1, s * c1 + c * s1
         kv, _ = _series(M.mesh_k, m, H, ws, m)
         ev, de = _series(M.mesh_e, m, H, ws, m)
+        if M.dims[DIM_NFAULT] > 0:
+            kv *= mesh_fault_factor(M, m, y)
         mv[m, MV_K] = kv
         mv[m, MV_E] = ev
         mv[m, MV_DE] = de

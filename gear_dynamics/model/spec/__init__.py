@@ -6,7 +6,8 @@ YAML by ``gear_dynamics.io``) and returns a ``ModelSpec``; ``compile_model``
 
 - ``types``: the data types (frozen dataclasses) and the kinds as str enums;
 - ``parsing``: the YAML mapping -> ModelSpec, with one-line errors;
-- ``mesh_lines``: the mesh-line physics (the lines a spur/helical/hypoid pair implies, damping).
+- ``mesh_lines``: the mesh-line physics (the lines a spur/helical/hypoid pair implies, damping);
+- ``tooth_faults``: a fault on one tooth of a mesh's gear (``meshes[].faults``).
 """
 from gear_dynamics.model.spec.parsing import MESH_KEYS, MIN_STEPS_PER_MESH_PERIOD, parse_model
 from gear_dynamics.model.spec.types import (
@@ -21,6 +22,7 @@ from gear_dynamics.model.spec.types import (
     Drive,
     DriveMode,
     DteForm,
+    FaultType,
     Feedback,
     Load,
     LoadType,
@@ -32,10 +34,11 @@ from gear_dynamics.model.spec.types import (
     RollingBearing,
     SolverMethod,
     Term,
+    ToothFault,
     Units,
 )
 
 __all__ = ["AXES", "COUPLINGS", "LOAD_TYPES", "MESH_KEYS", "MESH_TYPES", "MIN_STEPS_PER_MESH_PERIOD", "UNITS",
-           "Axis", "Coupling", "Dof", "Drive", "DriveMode", "DteForm", "Feedback", "Load", "LoadType", "Mesh",
-           "MeshCoupling", "MeshLine", "MeshType", "ModelSpec", "RollingBearing", "SolverMethod", "Term", "Units",
-           "parse_model"]
+           "Axis", "Coupling", "Dof", "Drive", "DriveMode", "DteForm", "FaultType", "Feedback", "Load", "LoadType",
+           "Mesh", "MeshCoupling", "MeshLine", "MeshType", "ModelSpec", "RollingBearing", "SolverMethod", "Term",
+           "ToothFault", "Units", "parse_model"]

@@ -16,6 +16,7 @@ import numpy as np
 from gear_dynamics.model.fields import Section
 from gear_dynamics.model.fourier import FourierSeries, parse_series, parse_series_value
 from gear_dynamics.model.spec.mesh_lines import geometric_lines, resolve_line
+from gear_dynamics.model.spec.tooth_faults import parse_tooth_faults
 from gear_dynamics.model.spec.types import (
     Axis,
     Coupling,
@@ -42,7 +43,7 @@ MAX_GEOMETRY_POINTS = 65536
 MAX_GEOMETRY_PHASES = 16384
 
 _MESH_COMMON = {"name", "type", "stiffness", "transmission_error", "damping", "backlash_half", "phase"}
-_PAIR = {"pinion", "gear", "teeth_pinion", "teeth_gear", "pinion_rotation", "gear_rotation"}
+_PAIR = {"pinion", "gear", "teeth_pinion", "teeth_gear", "pinion_rotation", "gear_rotation", "faults"}
 # the keys that apply to each mesh type (a key of another type is refused, not ignored)
 MESH_KEYS = {
     MeshType.SPUR: _MESH_COMMON | _PAIR | {"base_radius_pinion", "base_radius_gear", "coupling"},
@@ -330,8 +331,9 @@ def _parse_mesh(sec: Section, ref: DofRef, base_radius: dict, inertia: dict, k_s
     else:
         lines = geometric_lines(sec, mtype, pinion, gear, pinion_dof, gear_dof, ref, base_radius)
     lines = tuple(resolve_line(sec, line, stiffness, backlash, inertia) for line in lines)
+    faults = () if generic else parse_tooth_faults(sec, {pinion: (pinion_dof, zp), gear: (gear_dof, zg)})
     return Mesh(name, mtype, pinion, gear, zp, zg, pinion_dof, gear_dof, phase_dof, freq, phase0, stiffness, te,
-                lines)
+                lines, faults)
 
 
 def _dataclass_section(sec: Section, key: str, cls):

@@ -76,6 +76,10 @@ class DriveMode(StrEnum):
     SPEED = "speed"       # kinematic: the DOF's speed follows the input
 
 
+class FaultType(StrEnum):
+    STIFFNESS_LOSS = "stiffness_loss"   # a fraction of the mesh stiffness lost while the tooth is in contact
+
+
 class SolverMethod(StrEnum):
     RK4 = "rk4"
     DOPRI5 = "dopri5"
@@ -123,6 +127,29 @@ class MeshLine:
 
 
 @dataclass(frozen=True)
+class ToothFault:
+    """A fault on one tooth of one gear of a mesh (gear_dynamics/model/spec/tooth_faults.py).
+
+    The tooth is in contact while the named gear's tooth phase ``u = Z q + phase0`` (Z its
+    teeth, q its spin angle, rad; ``u`` equals the mesh phase under rigid rolling) lies in
+    ``[2 pi (tooth + window_start), 2 pi (tooth + window_start + window_length))`` modulo
+    ``2 pi Z``: once per revolution of that gear. Over the window the mesh stiffness is
+    ``k(Phi) (1 - severity x profile(s))``, ``profile`` sampled uniformly over the window
+    (linear interpolation), ``s`` the position in the window.
+    """
+    name: str
+    gear: str                  # body name of the gear that carries the tooth
+    dof: str                   # its spin DOF
+    teeth: int                 # its tooth count
+    tooth: int                 # 0 .. teeth-1
+    type: FaultType
+    severity: float            # stiffness_loss: the fraction of mesh stiffness lost, in [0, 1)
+    window_start: float        # mesh periods after the tooth's entry (default 0)
+    window_length: float       # mesh periods (default 1)
+    profile: tuple[float, ...] = (1.0, 1.0)
+
+
+@dataclass(frozen=True)
 class Mesh:
     name: str
     type: MeshType
@@ -138,6 +165,7 @@ class Mesh:
     stiffness: FourierSeries
     transmission_error: FourierSeries
     lines: tuple[MeshLine, ...]
+    faults: tuple[ToothFault, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -263,6 +291,21 @@ class ModelSpec:
         if len(set(speed_dofs)) != len(speed_dofs):
             raise ModelError(f"at most one speed drive per DOF, got {speed_dofs}")
         return replace(self, drives=drives)
+
+    @property
+    def tooth_faults(self) -> tuple[tuple[str, ToothFault], ...]:
+        """(mesh name, fault) of every tooth fault, in compile order."""
+        return tuple((m.name, f) for m in self.meshes for f in m.faults)
+
+    def without_faults(self) -> ModelSpec:
+        """The healthy reference: the same model with every tooth fault removed."""
+        return replace(self, meshes=tuple(replace(m, faults=()) for m in self.meshes))
+
+    def with_tooth_faults(self, mesh: str, faults) -> ModelSpec:
+        """The same model with mesh ``mesh``'s tooth faults replaced by ``faults`` (ToothFault, ...)."""
+        self.mesh(mesh)
+        return replace(self, meshes=tuple(replace(m, faults=tuple(faults)) if m.name == mesh else m
+                                          for m in self.meshes))
 
     def mesh(self, name: str) -> Mesh:
         for m in self.meshes:
