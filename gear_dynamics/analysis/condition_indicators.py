@@ -1,0 +1,177 @@
+"""Gear condition indicators of a time-synchronous average, with their published definitions.
+
+Plain functions of one averaged revolution (``gear_dynamics.analysis.tsa``) and of the signals
+derived from it (regular r, residual e, difference d). ``m_k(x)`` is the k-th central moment
+``mean((x - mean(x))^k)``. Sources: Stewart R.M., "Some useful data analysis techniques for
+gearbox diagnostics", ISVR MHM/R/10/77 (1977) (FM0, FM4); Martin H.R., "Statistical moment
+analysis as a means of surface damage detection", Proc. 7th IMAC (1989) 1016-1021 (M6A, M8A);
+Zakrajsek J.J., Townsend D.P., Decker H.J., NASA TM-105950 (1993) (NA4) and Zakrajsek,
+Handschuh & Decker, NASA TM-106467 (1994) (NB4); Lebold M., McClintic K., Campbell R.,
+Byington C., Maynard K., "Review of vibration analysis methods for gearbox diagnostics and
+prognostics", Proc. 54th MFPT (2000) 623-634 (energy ratio, sideband level factor, and the
+summary of all of them used here); Samuel P.D., Pines D.J., "A review of vibration-based
+techniques for helicopter transmission diagnostics", J. Sound Vib. 282 (2005) 475-508. The
+names and meanings are those of MATLAB's ``gearConditionMetrics``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gear_dynamics.analysis.tsa import (
+    SynchronousAverage,
+    difference_signal,
+    mesh_harmonic_orders,
+    order_amplitudes,
+    regular_signal,
+    residual_signal,
+)
+
+
+def _moment(x, k: int) -> float:
+    x = np.asarray(x, float)
+    return float(np.mean((x - x.mean()) ** k))
+
+
+def _normalised_moment(x, k: int) -> float:
+    """m_k / m_2^(k/2); NaN for a constant signal."""
+    m2 = _moment(x, 2)
+    return _moment(x, k) / m2 ** (k / 2) if m2 > 0 else math.nan
+
+
+def rms(x) -> float:
+    """Root mean square sqrt(mean(x^2)) (of the residual: 'residual RMS')."""
+    return float(np.sqrt(np.mean(np.square(np.asarray(x, float)))))
+
+
+def peak_to_peak(x) -> float:
+    """max(x) - min(x)."""
+    return float(np.ptp(np.asarray(x, float)))
+
+
+def crest_factor(x) -> float:
+    """Peak over RMS, max|x| / rms(x) (a zero-mean signal: the residual); sqrt(2) for a sinusoid."""
+    r = rms(x)
+    return float(np.max(np.abs(x)) / r) if r > 0 else math.nan
+
+
+def kurtosis(x) -> float:
+    """Pearson kurtosis m_4 / m_2^2 (not the excess): 3 for a Gaussian signal, 1.5 for a sinusoid."""
+    return _normalised_moment(x, 4)
+
+
+def fm0(average, teeth: int) -> float:
+    """Stewart's FM0 = PP(TSA) / sum_k A(k teeth): peak-to-peak over the sum of the mesh-harmonic
+    amplitudes; major faults (heavy wear, a broken tooth) raise the peak-to-peak, not the meshing."""
+    x = np.asarray(average, float)
+    a = order_amplitudes(x)
+    mesh = a[mesh_harmonic_orders(len(x), teeth)].sum()
+    return peak_to_peak(x) / mesh if mesh > 0 else math.nan
+
+
+def fm4(difference) -> float:
+    """Stewart's FM4 = N sum (d - dbar)^4 / (sum (d - dbar)^2)^2 = m_4 / m_2^2 of the difference
+    signal: about 3 for a healthy gear (Gaussian d), larger when one or a few teeth are damaged."""
+    return kurtosis(difference)
+
+
+def m6a(difference) -> float:
+    """Martin's M6A = N^2 sum (d - dbar)^6 / (sum (d - dbar)^2)^3 = m_6 / m_2^3 (15 for a Gaussian)."""
+    return _normalised_moment(difference, 6)
+
+
+def m8a(difference) -> float:
+    """Martin's M8A = N^3 sum (d - dbar)^8 / (sum (d - dbar)^2)^4 = m_8 / m_2^4 (105 for a Gaussian)."""
+    return _normalised_moment(difference, 8)
+
+
+def na4(residual, mean_variance: float) -> float:
+    """Zakrajsek's NA4 = m_4(e) / (mean over records j of m_2(e_j))^2: the residual's fourth moment
+    over the squared variance of the residual averaged over the run's records up to this one (the
+    'trended' variance, so that growing damage keeps a kurtosis-like value); with the current
+    record alone it is the residual's kurtosis."""
+    return _moment(residual, 4) / mean_variance ** 2 if mean_variance > 0 else math.nan
+
+
+def mesh_band_envelope(average, teeth: int, half_band: int | None = None) -> np.ndarray:
+    """Envelope |analytic signal| of the TSA band-passed to orders (teeth - b, teeth + b), b =
+    ``half_band`` (default teeth // 2): the mesh frequency and its sidebands (NB4's input)."""
+    x = np.asarray(average, float)
+    b = teeth // 2 if half_band is None else half_band
+    spec = np.fft.fft(x)
+    n = len(x)
+    k = np.arange(n)
+    band = (k > teeth - b) & (k < teeth + b) & (k < n / 2)
+    analytic = np.fft.ifft(np.where(band, 2.0 * spec, 0.0))
+    return np.abs(analytic)
+
+
+def nb4(envelope, mean_variance: float) -> float:
+    """Zakrajsek's NB4: NA4's statistic on the mesh-band envelope s, m_4(s) / (mean_j m_2(s_j))^2."""
+    return na4(envelope, mean_variance)
+
+
+def energy_ratio(difference, regular) -> float:
+    """ER = RMS(d) / RMS(r): energy of the difference signal against the regular meshing components."""
+    r = rms(regular)
+    return rms(difference) / r if r > 0 else math.nan
+
+
+def sideband_level_factor(average, teeth: int) -> float:
+    """SLF = (A(teeth - 1) + A(teeth + 1)) / std(TSA): the first-order sidebands of the mesh
+    fundamental over the TSA's standard deviation (a shaft or the gear's eccentric damage)."""
+    x = np.asarray(average, float)
+    a = order_amplitudes(x)
+    s = float(np.std(x))
+    return (a[teeth - 1] + a[teeth + 1]) / s if s > 0 and teeth + 1 < len(a) else math.nan
+
+
+def suspected_tooth(residual, teeth: int) -> tuple[int, float]:
+    """(tooth index, tooth phase of the peak, rad): the tooth whose window [j, j+1) n/teeth holds the
+    most residual energy, and where in the revolution |residual| peaks (tooth phase 2 pi teeth i / n)."""
+    e = np.asarray(residual, float)
+    per_tooth = np.square(e).reshape(teeth, -1).sum(axis=1)
+    i_peak = int(np.argmax(np.abs(e)))
+    return int(np.argmax(per_tooth)), 2.0 * math.pi * teeth * i_peak / len(e)
+
+
+@dataclass(frozen=True)
+class GearSignals:
+    """One revolution's TSA and the signals derived from it (see tsa.py)."""
+    average: np.ndarray
+    regular: np.ndarray
+    residual: np.ndarray
+    difference: np.ndarray
+    envelope: np.ndarray
+
+
+def gear_signals(avg: SynchronousAverage, shaft_orders: int = 1, sidebands: int = 1) -> GearSignals:
+    x, z = avg.average, avg.teeth
+    return GearSignals(x, regular_signal(x, z, shaft_orders), residual_signal(x, z, shaft_orders),
+                       difference_signal(x, z, shaft_orders, sidebands), mesh_band_envelope(x, z))
+
+
+def gear_condition_metrics(s: GearSignals, teeth: int, residual_variance: float, envelope_variance: float) -> dict:
+    """Every signal-based indicator of one TSA revolution (the names of MATLAB's gearConditionMetrics).
+
+    ``residual_variance`` and ``envelope_variance`` are the trended means over the run's records
+    (NA4, NB4 denominators); the caller keeps them (``condition_monitor``).
+    """
+    return {
+        "rms": rms(s.average - s.average.mean()),
+        "kurtosis": kurtosis(s.average),
+        "crest_factor": crest_factor(s.average - s.average.mean()),
+        "peak_to_peak": peak_to_peak(s.average),
+        "fm0": fm0(s.average, teeth),
+        "fm4": fm4(s.difference),
+        "m6a": m6a(s.difference),
+        "m8a": m8a(s.difference),
+        "na4": na4(s.residual, residual_variance),
+        "nb4": nb4(s.envelope, envelope_variance),
+        "energy_ratio": energy_ratio(s.difference, s.regular),
+        "sideband_level_factor": sideband_level_factor(s.average, teeth),
+        "residual_rms": rms(s.residual),
+        "residual_kurtosis": kurtosis(s.residual),
+    }

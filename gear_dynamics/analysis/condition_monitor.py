@@ -1,0 +1,197 @@
+"""Condition monitoring of one gear: windows of whole revolutions -> indicators -> OK / WARN / ERROR.
+
+Per window of ``revolutions_per_window`` whole revolutions of the monitored gear: the TSA of the
+measured signal (``tsa.py``) and its indicators (``condition_indicators.py``), and, when the
+healthy model's signal under the same drive is given, the **model-based residual**: the TSA of
+measured minus model, its regular (meshing) components removed, so what is left is what the
+healthy model does not explain, synchronous with this gear (its RMS and kurtosis).
+
+Baseline and alarms. Windows are grouped by speed band (bands of ``speed_band_ratio`` in the
+gear's mean speed, so a baseline learned at one speed is not applied at another). The first
+``baseline_windows`` windows of a band learn each indicator's mean and standard deviation
+(the baseline; these windows report OK). After that, an indicator is at WARN above
+``mean + warn_sigma x spread`` and ERROR above ``mean + error_sigma x spread``, with spread =
+max(std, ``min_relative_spread`` x |mean|) (a near-constant baseline must not turn rounding into
+alarms); only increases alarm (every indicator here grows with tooth damage). The window's
+level is the worst of the ``alarm_indicators``; the suspected tooth is the tooth whose window
+holds the most residual energy (the model-based residual when there is one).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from gear_dynamics.analysis.condition_indicators import (
+    gear_condition_metrics,
+    gear_signals,
+    kurtosis,
+    rms,
+    suspected_tooth,
+)
+from gear_dynamics.analysis.tsa import SynchronousAverage, angle_resample, residual_signal
+from gear_dynamics.errors import ModelError
+
+
+class Level(IntEnum):
+    """Alarm levels; the values are diagnostic_msgs/DiagnosticStatus's OK, WARN, ERROR."""
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+# the indicators whose healthy spread a baseline of ~10 windows estimates well enough: the
+# higher moments (M6A, M8A) and NB4 have heavy right tails (12-23 sigma seen on healthy noise,
+# test_analysis_condition_monitor), so they are reported but do not set the level by default
+SIGNAL_ALARMS = ("fm4", "na4", "residual_rms", "crest_factor")
+MODEL_ALARMS = ("model_residual_rms", "model_residual_kurtosis")
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """What is monitored and how alarms are set (defaults documented in docs/condition.md)."""
+    teeth: int                          # of the monitored gear
+    revolutions_per_window: int = 8
+    samples_per_tooth: int = 16
+    shaft_orders: int = 1               # low shaft orders counted as regular (removed from the residual)
+    sidebands: int = 1                  # sidebands removed from the difference signal
+    baseline_windows: int = 10          # per speed band
+    speed_band_ratio: float = 1.1       # band = floor(log(speed) / log(ratio))
+    warn_sigma: float = 6.0
+    error_sigma: float = 10.0
+    min_relative_spread: float = 0.02
+    alarm_indicators: tuple[str, ...] = SIGNAL_ALARMS + MODEL_ALARMS
+
+    def __post_init__(self):
+        if self.teeth < 1 or self.revolutions_per_window < 1 or self.baseline_windows < 2:
+            raise ModelError(f"MonitorConfig: teeth {self.teeth}, revolutions_per_window "
+                             f"{self.revolutions_per_window}, baseline_windows {self.baseline_windows}: "
+                             "expected >= 1, >= 1, >= 2")
+        if not (self.speed_band_ratio > 1.0 and 0 < self.warn_sigma <= self.error_sigma):
+            raise ModelError("MonitorConfig: expected speed_band_ratio > 1 and 0 < warn_sigma <= error_sigma")
+
+
+@dataclass
+class _Stats:
+    """Running mean and variance (Welford) of one indicator in one band."""
+    n: int = 0
+    mean: float = 0.0
+    m2: float = 0.0
+
+    def add(self, x: float) -> None:
+        self.n += 1
+        d = x - self.mean
+        self.mean += d / self.n
+        self.m2 += d * (x - self.mean)
+
+    @property
+    def std(self) -> float:
+        return math.sqrt(self.m2 / (self.n - 1)) if self.n > 1 else 0.0
+
+
+@dataclass
+class _Band:
+    stats: dict = field(default_factory=dict)
+    windows: int = 0
+    residual_variances: list = field(default_factory=list)
+    envelope_variances: list = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class WindowCondition:
+    """The condition of one gear over one window of whole revolutions."""
+    t_start: float
+    t_end: float
+    first_revolution: int
+    revolutions: int
+    speed: float                        # mean speed of the gear over the window, rad/s
+    band: int
+    baseline_ready: bool
+    metrics: dict                       # indicator -> value
+    scores: dict                        # indicator -> (value - mean) / spread, NaN while learning
+    levels: dict                        # indicator -> Level
+    level: Level
+    worst_indicator: str
+    tooth: int                          # suspected tooth index (0 .. teeth-1)
+    peak_tooth_phase: float             # rad, where the residual peaks in the revolution
+
+
+class ConditionMonitor:
+    """Baselines per speed band, trended NA4/NB4 variances and alarm levels, window by window."""
+
+    def __init__(self, config: MonitorConfig):
+        self.config = config
+        self.bands: dict[int, _Band] = {}
+
+    def band_of(self, speed: float) -> int:
+        return int(math.floor(math.log(max(abs(speed), 1e-9)) / math.log(self.config.speed_band_ratio)))
+
+    def evaluate(self, avg: SynchronousAverage, speed: float, model_avg: SynchronousAverage | None = None,
+                 t_start: float = math.nan, t_end: float = math.nan) -> WindowCondition:
+        """The condition of one window: ``avg`` the TSA of the measurement, ``model_avg`` that of
+        measured minus the healthy model (optional), ``speed`` the gear's mean speed (rad/s)."""
+        cfg = self.config
+        band_id = self.band_of(speed)
+        band = self.bands.setdefault(band_id, _Band())
+        sig = gear_signals(avg, cfg.shaft_orders, cfg.sidebands)
+        band.residual_variances.append(float(np.var(sig.residual)))
+        band.envelope_variances.append(float(np.var(sig.envelope)))
+        metrics = gear_condition_metrics(sig, cfg.teeth, float(np.mean(band.residual_variances)),
+                                         float(np.mean(band.envelope_variances)))
+        tooth_signal = sig.residual
+        if model_avg is not None:
+            model_res = residual_signal(model_avg.average, cfg.teeth, cfg.shaft_orders)
+            metrics["model_residual_rms"] = rms(model_res)
+            metrics["model_residual_kurtosis"] = kurtosis(model_res)
+            tooth_signal = model_res
+        tooth, peak = suspected_tooth(tooth_signal, cfg.teeth)
+        learning = band.windows < cfg.baseline_windows
+        scores, levels = {}, {}
+        for name, value in metrics.items():
+            st = band.stats.setdefault(name, _Stats())
+            if learning:
+                st.add(value)
+                scores[name], levels[name] = math.nan, Level.OK
+                continue
+            spread = max(st.std, cfg.min_relative_spread * abs(st.mean), 1e-300)
+            z = (value - st.mean) / spread
+            scores[name] = z
+            levels[name] = (Level.ERROR if z > cfg.error_sigma else Level.WARN if z > cfg.warn_sigma
+                            else Level.OK)
+        band.windows += 1
+        watched = [n for n in cfg.alarm_indicators if n in metrics]
+        worst = max(watched, key=lambda n: (levels[n], -math.inf if math.isnan(scores[n]) else scores[n]))
+        return WindowCondition(t_start, t_end, avg.first_revolution, avg.n_revolutions, float(speed), band_id,
+                               not learning, metrics, scores, levels, levels[worst], worst, tooth, peak)
+
+
+def monitor_record(time, signal, tooth_phase, speed, config: MonitorConfig, model_signal=None,
+                   monitor: ConditionMonitor | None = None) -> list[WindowCondition]:
+    """Cut a record into windows of whole revolutions and evaluate each, in order.
+
+    ``tooth_phase`` (rad) is the monitored gear's tooth phase (the mesh phase), ``speed`` its
+    angular speed per sample (rad/s), ``model_signal`` the healthy model's signal at the same
+    samples (for the model-based residual).
+    """
+    t = np.asarray(time, float)
+    x = np.asarray(signal, float)
+    u = np.asarray(tooth_phase, float)
+    w = np.asarray(speed, float)
+    monitor = monitor or ConditionMonitor(config)
+    revs, k0 = angle_resample(x, u, config.teeth, config.samples_per_tooth)
+    model_revs = None
+    if model_signal is not None:
+        model_revs, _ = angle_resample(x - np.asarray(model_signal, float), u, config.teeth, config.samples_per_tooth)
+    rev = 2.0 * math.pi * config.teeth
+    out = []
+    R = config.revolutions_per_window
+    for i in range(0, revs.shape[0] - R + 1, R):
+        k = k0 + i
+        sel = (u >= k * rev) & (u < (k + R) * rev)
+        avg = SynchronousAverage(revs[i:i + R].mean(axis=0), revs[i:i + R], k, config.teeth)
+        mavg = None if model_revs is None else SynchronousAverage(model_revs[i:i + R].mean(axis=0),
+                                                                  model_revs[i:i + R], k, config.teeth)
+        out.append(monitor.evaluate(avg, float(np.mean(w[sel])), mavg, float(t[sel][0]), float(t[sel][-1])))
+    return out

@@ -1,0 +1,122 @@
+"""Condition indicators and the TSA signal family against signals whose values are known."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_dynamics.analysis.condition_indicators import (
+    crest_factor,
+    energy_ratio,
+    fm0,
+    fm4,
+    kurtosis,
+    m6a,
+    m8a,
+    na4,
+    rms,
+    sideband_level_factor,
+    suspected_tooth,
+)
+from gear_dynamics.analysis.tsa import (
+    angle_resample,
+    difference_signal,
+    order_amplitudes,
+    regular_signal,
+    residual_signal,
+    synchronous_average,
+)
+from gear_dynamics.errors import ModelError
+
+Z = 20
+N = Z * 16
+
+
+def revolution(*orders_amps):
+    th = 2 * math.pi * np.arange(N) / N
+    return sum(a * np.cos(k * th) for k, a in orders_amps)
+
+
+def mesh_record(revs=20, noise=0.05, seed=0, impulse_tooth=None, impulse=0.0, samples_per_rev=1000):
+    """A gear's mesh signal (orders Z, 2Z) over ``revs`` revolutions, Gaussian noise, optional
+    once-per-revolution bump in tooth ``impulse_tooth``'s window; tooth phase u = Z theta."""
+    rng = np.random.default_rng(seed)
+    theta = 2 * math.pi * np.arange(revs * samples_per_rev) / samples_per_rev
+    x = np.cos(Z * theta) + 0.3 * np.cos(2 * Z * theta + 0.4) + noise * rng.standard_normal(len(theta))
+    if impulse_tooth is not None:
+        pos = np.mod(Z * theta, 2 * math.pi * Z) / (2 * math.pi)      # tooth phase in mesh periods
+        x += impulse * np.exp(-0.5 * ((pos - impulse_tooth - 0.5) / 0.08) ** 2)
+    return x, Z * theta
+
+
+def test_kurtosis_known_values():
+    rng = np.random.default_rng(1)
+    assert kurtosis(rng.standard_normal(400_000)) == pytest.approx(3.0, abs=0.03)
+    assert kurtosis(revolution((3, 1.0))) == pytest.approx(1.5, rel=1e-12)
+    assert kurtosis(np.ones(10)) != kurtosis(np.ones(10))      # NaN for a constant
+    g = rng.standard_normal(400_000)
+    assert m6a(g) == pytest.approx(15.0, rel=0.03) and m8a(g) == pytest.approx(105.0, rel=0.08)
+    assert crest_factor(revolution((5, 2.0))) == pytest.approx(math.sqrt(2), rel=1e-12)
+    assert rms(revolution((5, 2.0))) == pytest.approx(math.sqrt(2), rel=1e-12)
+
+
+def test_signal_family_removes_exactly_its_orders():
+    x = revolution((1, 0.5), (Z, 1.0), (2 * Z, 0.3), (Z - 1, 0.2), (Z + 1, 0.1), (7, 0.05)) + 4.0
+    np.testing.assert_allclose(regular_signal(x, Z), revolution((1, 0.5), (Z, 1.0), (2 * Z, 0.3)), atol=1e-12)
+    np.testing.assert_allclose(residual_signal(x, Z), revolution((Z - 1, 0.2), (Z + 1, 0.1), (7, 0.05)), atol=1e-12)
+    np.testing.assert_allclose(difference_signal(x, Z), revolution((7, 0.05)), atol=1e-12)
+    a = order_amplitudes(x)
+    assert a[0] == pytest.approx(4.0) and a[Z] == pytest.approx(1.0) and a[7] == pytest.approx(0.05)
+
+
+def test_fm0_sideband_level_factor_energy_ratio_na4_by_definition():
+    assert fm0(revolution((Z, 1.5)), Z) == pytest.approx(2.0, rel=1e-12)        # PP 3 / amplitude 1.5
+    x = revolution((Z, 1.0), (Z - 1, 0.1), (Z + 1, 0.1))
+    assert sideband_level_factor(x, Z) == pytest.approx(0.2 / np.std(x), rel=1e-12)
+    d, r = revolution((7, 0.1)), revolution((Z, 1.0))
+    assert energy_ratio(d, r) == pytest.approx(0.1, rel=1e-12)
+    e = revolution((3, 1.0), (11, 0.4))
+    assert na4(e, np.var(e)) == pytest.approx(kurtosis(e), rel=1e-12)      # one record: the kurtosis
+    assert na4(e, 2 * np.var(e)) == pytest.approx(kurtosis(e) / 4, rel=1e-12)
+
+
+def test_tsa_recovers_the_mesh_waveform_and_averages_noise_down():
+    x, u = mesh_record(revs=25, noise=0.5)
+    avg = synchronous_average(x, u, Z)
+    assert avg.n_revolutions == 24 or avg.n_revolutions == 25
+    clean = revolution((Z, 1.0)) + 0.3 * np.cos(2 * Z * 2 * math.pi * np.arange(N) / N + 0.4)
+    err = avg.average - clean
+    assert np.std(err) == pytest.approx(0.5 / math.sqrt(avg.n_revolutions), rel=0.25)
+    # starting mid-revolution: the average begins at the next whole revolution, same waveform
+    late = synchronous_average(x[1500:], u[1500:], Z)
+    assert late.first_revolution == 2
+    np.testing.assert_allclose(late.average, clean, atol=0.5)
+    with pytest.raises(ModelError, match="no whole revolution"):
+        synchronous_average(x[:900], u[:900], Z)
+    with pytest.raises(ModelError, match="increase"):
+        angle_resample(x[::-1], u[::-1], Z)
+
+
+def test_fm4_of_a_clean_mesh_signal_is_about_three():
+    values = []
+    for seed in range(8):
+        x, u = mesh_record(seed=seed)
+        values.append(fm4(difference_signal(synchronous_average(x, u, Z).average, Z)))
+    assert np.mean(values) == pytest.approx(3.0, abs=0.25)
+    assert max(values) < 4.0
+
+
+def test_a_once_per_revolution_impulse_raises_fm4_na4_and_names_its_tooth():
+    healthy_x, u = mesh_record(seed=3)
+    faulted_x, _ = mesh_record(seed=3, impulse_tooth=13, impulse=0.15)
+    h = synchronous_average(healthy_x, u, Z).average
+    f = synchronous_average(faulted_x, u, Z).average
+    fm4_h, fm4_f = fm4(difference_signal(h, Z)), fm4(difference_signal(f, Z))
+    assert fm4_h < 4.0 < 6.0 < fm4_f
+    e_h, e_f = residual_signal(h, Z), residual_signal(f, Z)
+    base = np.var(e_h)
+    assert na4(e_f, (base + np.var(e_f)) / 2) > 3 * na4(e_h, base)
+    tooth, phase = suspected_tooth(e_f, Z)
+    assert tooth == 13 and 13 * 2 * math.pi <= phase < 14 * 2 * math.pi
+    assert suspected_tooth(e_h, Z)[0] != 13 or fm4_h < 4.0    # healthy: no tooth stands out by FM4

@@ -1,0 +1,55 @@
+"""Baselines per speed band and alarm levels: a healthy gear stays OK, a faulty tooth alarms with its index."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gear_dynamics.analysis.condition_monitor import ConditionMonitor, Level, MonitorConfig, monitor_record
+
+Z = 20
+
+
+def stream(revs, seed, impulse_from_rev=None, amplitude=1.0, tooth=6, impulse=0.3, spr=640, speed=30.0, noise=0.05):
+    rng = np.random.default_rng(seed)
+    theta = 2 * math.pi * np.arange(revs * spr) / spr
+    x = amplitude * (np.cos(Z * theta) + 0.3 * np.cos(2 * Z * theta)) + noise * rng.standard_normal(len(theta))
+    if impulse_from_rev is not None:
+        pos = np.mod(Z * theta, 2 * math.pi * Z) / (2 * math.pi)
+        bump = impulse * np.exp(-0.5 * ((pos - tooth - 0.5) / 0.1) ** 2)
+        x += np.where(theta >= 2 * math.pi * impulse_from_rev, bump, 0.0)
+    t = theta / speed
+    return t, x, Z * theta, np.full(len(t), speed)
+
+
+def test_healthy_gear_stays_ok_and_a_faulty_tooth_alarms_with_its_index():
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    for seed in range(6):
+        t, x, u, w = stream(160, seed)
+        windows = monitor_record(t, x, u, w, cfg)
+        assert len(windows) == 39 and all(wc.level == Level.OK for wc in windows)
+    t, x, u, w = stream(160, 7, impulse_from_rev=80)
+    windows = monitor_record(t, x, u, w, cfg)
+    before = [wc for wc in windows if wc.first_revolution + wc.revolutions <= 80]
+    after = [wc for wc in windows if wc.first_revolution >= 80]
+    assert all(wc.level == Level.OK for wc in before)
+    assert all(wc.level == Level.ERROR for wc in after)
+    assert {wc.tooth for wc in after} == {6}
+    assert after[0].levels["fm4"] == Level.ERROR
+
+
+def test_speed_bands_keep_their_own_baselines():
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4, baseline_windows=10)
+    slow = stream(64, 1, speed=30.0)
+    fast = stream(64, 2, speed=60.0, amplitude=3.0, noise=0.15)   # another speed: larger response and noise, healthy
+    mon = ConditionMonitor(cfg)
+    first = monitor_record(*slow, cfg, monitor=mon)
+    second = monitor_record(*fast, cfg, monitor=mon)
+    assert {wc.band for wc in first} != {wc.band for wc in second}
+    assert all(wc.level == Level.OK for wc in first + second)
+    assert not second[0].baseline_ready and second[-1].baseline_ready
+    # one band for both speeds: the larger healthy response at the other speed would alarm
+    one_band = MonitorConfig(teeth=Z, revolutions_per_window=4, baseline_windows=10, speed_band_ratio=100.0)
+    mon = ConditionMonitor(one_band)
+    monitor_record(*slow, one_band, monitor=mon)
+    assert any(wc.level > Level.OK for wc in monitor_record(*fast, one_band, monitor=mon))
