@@ -25,6 +25,7 @@ COMMANDS = [
     "up",            # the live suite from a launch profile
     "bag",           # bag info|play|export|recover|import-can
     "validate_bag",  # validate-bag (model versus rig from a bag)
+    "condition",     # condition (gear condition indicators and alarms of a bag)
     "stability_map", # stability-map (analysis/stability_map.py format)
     "sweep",         # sweep (bifurcation diagrams on Dask)
     "lyapunov",      # lyapunov (exponents of a model, Benettin)

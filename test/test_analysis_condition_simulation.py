@@ -1,0 +1,49 @@
+"""The whole chain on the rig's model: a 10 % single-tooth stiffness loss on amt_two_speed's pinion
+(gear1, 17 teeth, tooth 5) is detected (ERROR) within 20 revolutions of its onset with the right
+tooth, at three speeds, and the healthy run at the same speeds never reaches ERROR.
+
+Sensor noise 1e-7 m (rig_simulator's noise_dte default), 100 N m brake torque, windows of 5
+revolutions and 10 baseline windows per speed band (the MonitorConfig defaults but the window).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_dynamics.analysis.condition_monitor import Level, MonitorConfig, monitor_record
+from gear_dynamics.analysis.condition_simulation import RunSetup, simulate_condition_run, step_onset
+from gear_dynamics.io.models import load_model
+from gear_dynamics.model.spec import FaultType, ToothFault
+
+FAULT = ToothFault(name="crack", gear="gear1", dof="input.theta", teeth=17, tooth=5,
+                   type=FaultType.STIFFNESS_LOSS, severity=0.1, window_start=0.0, window_length=1.0)
+ONSET = 55          # revolutions after the warm-up
+REVS = 90
+
+
+def windows(speed, severity, seed):
+    setup = RunSetup(mesh="first", motor_drive="motor", brake_dof="gear4.theta", pinion_speed=speed,
+                     brake_torque=100.0, noise=1e-7)
+    rec = simulate_condition_run(load_model("amt_two_speed").spec, setup, FAULT, REVS, step_onset(ONSET, severity),
+                                 seed=seed)
+    cfg = MonitorConfig(teeth=17, revolutions_per_window=5)
+    # the onset as a revolution index of the monitor's count (revolution k starts at u = 2 pi 17 k)
+    onset = round(float(np.interp(rec.onset_time, rec.time, rec.tooth_phase)) / (2 * math.pi * 17)) \
+        if severity > 0 else None
+    return monitor_record(rec.time, rec.measured, rec.tooth_phase, rec.speed, cfg, model_signal=rec.model), onset
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed", [100.0, 150.0, 250.0])
+def test_ten_percent_tooth_loss_detected_within_20_revolutions_healthy_never_error(speed):
+    healthy, _ = windows(speed, 0.0, seed=11)
+    assert healthy and all(wc.level < Level.ERROR for wc in healthy)
+    faulted, onset = windows(speed, 0.1, seed=12)
+    before = [wc for wc in faulted if wc.first_revolution + wc.revolutions <= onset]
+    assert before and all(wc.level < Level.ERROR for wc in before)
+    alarms = [wc for wc in faulted if wc.level == Level.ERROR]
+    assert alarms, "not detected"
+    assert alarms[0].first_revolution + alarms[0].revolutions - onset <= 20
+    assert {wc.tooth for wc in alarms} == {5}

@@ -1,0 +1,87 @@
+"""``gear-dynamics condition BAG`` on bags written here: a healthy stream stays OK, a tooth that starts
+to bump once per revolution is ERROR with its index, the model-based residual read from /gear/state."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from gear_dynamics.cli import main as cli_main
+
+Z = 17
+SPEED = 100.0        # rad/s
+DT = 1e-4
+
+
+def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag.writer import BagWriter
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    rng = np.random.default_rng(seed)
+    n_total = int(revs * 2 * math.pi / SPEED / DT)
+    t = np.arange(n_total) * DT
+    phi = Z * SPEED * t
+    clean = 1e-6 * (1.0 + 0.2 * np.cos(phi) + 0.05 * np.cos(2 * phi + 0.3))
+    bump = 8e-8 * np.exp(-0.5 * ((np.mod(phi, 2 * math.pi * Z) / (2 * math.pi) - tooth - 0.5) / 0.15) ** 2)
+    if bump_from_rev is not None:
+        clean_meas = clean + np.where(phi >= 2 * math.pi * Z * bump_from_rev, bump, 0.0)
+    else:
+        clean_meas = clean
+    measured = clean_meas + 3e-8 * rng.standard_normal(n_total)
+    w = BagWriter(path)
+    w.add_topic("/rig/measured", "gear_dynamics_msgs/msg/MeshStateBlock")
+    w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock")
+    n = 200
+    for k in range(n_total // n):
+        s = slice(k * n, (k + 1) * n)
+        ns = int(round(t[k * n] * 1e9))
+        for topic, x, name in (("/rig/measured", measured, "m+perturbed"), ("/gear/state", clean, "m")):
+            msg = MeshStateBlock(sample_period=DT, first_sample_index=k * n, model_name=name, mesh_name="first",
+                                 dte=x[s].tolist(), dte_rate=[0.0] * n, mesh_force=[0.0] * n,
+                                 pinion_speed=[SPEED] * n, gear_speed=[SPEED / 3] * n, mesh_phase=phi[s].tolist(),
+                                 contact_state=[1] * n)
+            msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            w.write(topic, serialize_message(msg), ns)
+    w.close()
+    return path
+
+
+def run(capsys, argv):
+    rc = cli_main(argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def test_condition_command_healthy_ok_faulty_tooth_error(tmp_path, capsys):
+    healthy = write_bag(tmp_path / "healthy", seed=1)
+    rc, out, _ = run(capsys, ["condition", str(healthy), "--teeth", str(Z), "--json", str(tmp_path / "h.json")])
+    assert rc == 0 and "first ERROR: none" in out and "first WARN: none" in out
+    windows = json.loads((tmp_path / "h.json").read_text())
+    assert len(windows) == 23 and all(w["level"] == "OK" for w in windows)
+    assert all(2.0 < w["metrics"]["fm4"] < 4.5 for w in windows)
+
+    faulty = write_bag(tmp_path / "faulty", bump_from_rev=80, seed=2)
+    rc, out, _ = run(capsys, ["condition", str(faulty), "--teeth", str(Z), "--json", str(tmp_path / "f.json"),
+                              "--plot", str(tmp_path / "f.png")])
+    assert rc == 0 and (tmp_path / "f.png").stat().st_size > 10_000
+    windows = json.loads((tmp_path / "f.json").read_text())
+    errors = [w for w in windows if w["level"] == "ERROR"]
+    assert errors and errors[0]["first_revolution"] == 80 and {w["tooth"] for w in errors} == {9}
+    assert all(w["level"] == "OK" for w in windows if w["first_revolution"] < 80)
+    assert errors[0]["scores"]["model_residual_rms"] > 6      # the same bump, seen against the model
+    # without the model topic: the signal-only indicators still find it
+    rc, out, _ = run(capsys, ["condition", str(faulty), "--teeth", str(Z), "--model-topic", ""])
+    assert rc == 0 and "model residual: none" in out and "first ERROR: t = " in out and "tooth 9" in out
+
+
+def test_condition_command_bad_input_is_one_line(tmp_path, capsys):
+    bag = write_bag(tmp_path / "b", revs=12)
+    rc, _, err = run(capsys, ["condition", str(bag)])          # the model "m" is not a reference model
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "'m'" in err
+    rc, _, err = run(capsys, ["condition", str(bag), "--teeth", str(Z), "--measured-topic", "/nope"])
+    assert rc == 2 and "/nope" in err
+    rc, _, err = run(capsys, ["condition", str(bag), "--teeth", str(Z), "--json", str(tmp_path / "no" / "x.json")])
+    assert rc == 2 and "--json" in err
