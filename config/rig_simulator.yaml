@@ -69,5 +69,17 @@ rig_simulator:
     steps_per_mesh_period: 64
     # RK4 steps per published sample
     measured_decimation: 4
+    # mesh of the measured model with an injected tooth fault ('' = healthy rig)
+    fault_mesh: ''
+    # its gear carrying the faulty tooth: pinion, gear or a body name
+    fault_gear: pinion
+    # index of the faulty tooth (0 .. teeth - 1)
+    fault_tooth: 0
+    # stiffness_loss: fraction of the mesh stiffness lost over the tooth's window
+    fault_loss: 0.1
+    # profile time the fault appears [s]
+    fault_start_s: 0.0
+    # growth of the loss per second up to fault_loss (0 = at once) [1/s]
+    fault_growth_per_s: 0.0
     # falling further behind the wall clock skips blocks (counted) [s]
     measured_max_lag_s: 1.0

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -112,6 +113,41 @@ def perturbed_model_data(data: dict, stiffness_error: float, damping_error: floa
     return out
 
 
+FAULT_NAME = "injected"
+
+
+@dataclass(frozen=True)
+class FaultInjection:
+    """A tooth fault of the "real" gearbox with an onset and a growth (rig_simulator's fault_* parameters).
+
+    Severity (stiffness_loss: fraction of the mesh stiffness lost over the tooth's window) is 0
+    before ``start_s`` (profile time); from it on ``loss`` at once when ``growth_per_s`` is 0,
+    else growing by ``growth_per_s`` per second up to ``loss``.
+    """
+    mesh: str
+    gear: str           # body name, or "pinion" / "gear"
+    tooth: int
+    loss: float
+    start_s: float = 0.0
+    growth_per_s: float = 0.0
+
+    def __post_init__(self):
+        if not (0.0 <= self.loss < 1.0 and self.growth_per_s >= 0.0):
+            raise ConfigError("node rig_simulator", "parameter fault_loss / fault_growth_per_s",
+                              (self.loss, self.growth_per_s), "a loss in [0, 1) and a growth >= 0")
+
+    def severity_at(self, t: float) -> float:
+        if t < self.start_s:
+            return 0.0
+        if self.growth_per_s <= 0.0:
+            return self.loss
+        return min(self.loss, self.growth_per_s * (t - self.start_s))
+
+    def tooth_fault(self, spec):
+        from gear_dynamics.model.spec.tooth_faults import stiffness_loss_fault
+        return stiffness_loss_fault(spec.mesh(self.mesh), FAULT_NAME, self.gear, self.tooth, 0.0)
+
+
 class MeasuredStream:
     """The "measured" DTE: a perturbed model driven kinematically by the rig's motor speed.
 
@@ -121,12 +157,17 @@ class MeasuredStream:
     The RK4 step gives ``steps_per_mesh_period`` steps per mesh period at the profile's top
     speed (never coarser than the model file's own step, which keeps the stiff shaft modes
     stable at low speed).
+
+    ``fault`` (a :class:`FaultInjection`) puts a tooth fault into the "real" gearbox: healthy up
+    to its start, then its severity (``severity_at``) per block; ``fault_severity`` is the value
+    of the last block (what was injected, for the bag).
     """
 
     def __init__(self, model_name: str, profile: DriveProfile, motor_tau: float, *, drive: str = "motor",
                  stiffness_error: float = 0.05, damping_error: float = 0.1, noise_dte: float = 1e-7,
                  seed: int = 1, block_s: float = 0.02, steps_per_mesh_period: int = 64, decimation: int = 4,
-                 brake_dof: str = "", brake_c0: float = 0.0, brake_c1: float = 0.0):
+                 brake_dof: str = "", brake_c0: float = 0.0, brake_c1: float = 0.0,
+                 fault: FaultInjection | None = None):
         from gear_dynamics.io.config_loader import load_yaml
         from gear_dynamics.io.models import resolve_model_path
         from gear_dynamics.model import Simulator, compile_model, parse_model
@@ -149,6 +190,10 @@ class MeasuredStream:
             raise ConfigError("node rig_simulator", "parameter measured_brake_dof", brake_dof,
                               f"a DOF of {spec.name} ('' for none)")
         from gear_dynamics.model.compiled import Actuator
+        self.fault = fault
+        self.fault_severity = 0.0
+        if fault is not None:
+            spec = spec.with_tooth_faults(fault.mesh, [fault.tooth_fault(spec)])
         self.model = compile_model(spec, actuators=[Actuator("brake", dof=brake_dof)] if brake_dof else [])
         self.profile = profile
         self.brake_c = (float(brake_c0), float(brake_c1)) if brake_dof else None
@@ -206,6 +251,9 @@ class MeasuredStream:
             bb = brake_torque(self.profile.at(tb).brake_torque, wb, *self.brake_c)
             n = self.samples_per_block
             actuation["brake"] = -(ba + (bb - ba) * (np.arange(n) + 0.5) / n)
+        if self.fault is not None:
+            self.fault_severity = self.fault.severity_at(ta)
+            self.model.set_fault_severity(FAULT_NAME, self.fault_severity)
         block = self.sim.advance(self.state, self.block_s, drive={self.drive: (wa, wb)}, actuation=actuation)
         out = {}
         for name in self.meshes:

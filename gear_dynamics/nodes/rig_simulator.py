@@ -32,7 +32,13 @@ import numpy as np
 from rclpy.node import Node
 
 from gear_dynamics.errors import ConfigError
-from gear_dynamics.hil.dynamometer import FirstOrderMotor, MeasuredStream, brake_torque, measured_worker
+from gear_dynamics.hil.dynamometer import (
+    FaultInjection,
+    FirstOrderMotor,
+    MeasuredStream,
+    brake_torque,
+    measured_worker,
+)
 from gear_dynamics.hil.profiles import KINDS, RPM, from_parameters
 from gear_dynamics.io.can_codec import (
     NMT_OPERATIONAL,
@@ -96,6 +102,14 @@ PARAMS = [
     Param("measured_block_s", 0.02, "duration of one /rig/measured block", "s", low=1e-4, high=1.0),
     Param("steps_per_mesh_period", 64, "RK4 steps per mesh period at the profile's top speed", low=8, high=4096),
     Param("measured_decimation", 4, "RK4 steps per published sample", low=1, high=1024),
+    Param("fault_mesh", "", "mesh of the measured model with an injected tooth fault ('' = healthy rig)"),
+    Param("fault_gear", "pinion", "its gear carrying the faulty tooth: pinion, gear or a body name"),
+    Param("fault_tooth", 0, "index of the faulty tooth (0 .. teeth - 1)", low=0, high=10000),
+    Param("fault_loss", 0.1, "stiffness_loss: fraction of the mesh stiffness lost over the tooth's window", "",
+          low=0.0, high=0.99),
+    Param("fault_start_s", 0.0, "profile time the fault appears", "s", low=0.0, high=1e9),
+    Param("fault_growth_per_s", 0.0, "growth of the loss per second up to fault_loss (0 = at once)", "1/s",
+          low=0.0, high=100.0),
     Param("measured_max_lag_s", 1.0, "falling further behind the wall clock skips blocks (counted)", "s",
           low=0.01, high=60.0),
 ]
@@ -132,6 +146,9 @@ class RigSimulator(Node):
         self.measured_lag = 0.0
         self._running = True
         # built before the pty exists: a bad model stops the node without leaving a link behind
+        self.fault = None if not p["fault_mesh"] else FaultInjection(
+            p["fault_mesh"], p["fault_gear"], int(p["fault_tooth"]), p["fault_loss"], p["fault_start_s"],
+            p["fault_growth_per_s"])
         self.stream = self._measured_stream() if p["publish_measured"] else None
         if self.stream is not None:
             # and its worker's kernels loaded (on a fresh machine: compiled, ~15 s) before the profile's
@@ -268,7 +285,7 @@ class RigSimulator(Node):
                                   seed=p["noise_seed"], block_s=p["measured_block_s"],
                                   steps_per_mesh_period=p["steps_per_mesh_period"],
                                   decimation=p["measured_decimation"], brake_dof=p["measured_brake_dof"],
-                                  brake_c0=p["brake_c0"], brake_c1=p["brake_c1"]))
+                                  brake_c0=p["brake_c0"], brake_c1=p["brake_c1"], fault=self.fault))
         try:
             # built here too (the worker builds its own): a bad model is refused before anything starts
             return MeasuredStream(*self._stream_args[0], **self._stream_args[1])
@@ -374,6 +391,10 @@ class RigSimulator(Node):
                       late_slots_skipped=self.late_slots_skipped,
                       measured_blocks=self.measured_blocks, measured_skipped=self.measured_skipped,
                       measured_lag_s=self.measured_lag)
+        if self.fault is not None:     # what is injected, in the bag with /diagnostics
+            f = self.fault
+            values.update(fault=f"{f.mesh}/{f.gear} tooth {f.tooth}", fault_start_s=f.start_s,
+                          fault_severity=f.severity_at(time.monotonic() - self.m0))
         values.update({f"rejected_{r.value}": n for r, n in self.decoder.rejected.items()})
         if self.adapter is not None:
             values.update(host_open=self.adapter.is_open, frames_dropped=self.adapter.dropped)

@@ -27,8 +27,9 @@ tooth carries the load as the newest pair.
 """
 from __future__ import annotations
 
+from gear_dynamics.errors import ModelError
 from gear_dynamics.model.fields import Section
-from gear_dynamics.model.spec.types import FaultType, ToothFault
+from gear_dynamics.model.spec.types import FaultType, Mesh, ToothFault
 
 FAULT_KEYS = {"name", "gear", "tooth", "type", "loss", "window"}
 
@@ -58,3 +59,21 @@ def _parse_fault(sec: Section, gears: dict) -> ToothFault:
     return ToothFault(name=sec.string("name"), gear=gear, dof=dof, teeth=teeth,
                       tooth=sec.integer("tooth", min=0, max=teeth - 1), type=ftype,
                       severity=sec.number("loss", min=0, max=0.99), window_start=start, window_length=length)
+
+
+def stiffness_loss_fault(mesh: Mesh, name: str, gear: str, tooth: int, loss: float,
+                         window_start: float = 0.0, window_length: float = 1.0) -> ToothFault:
+    """A stiffness_loss fault on ``tooth`` of ``gear`` (the body name of ``mesh``'s pinion or gear,
+    or "pinion" / "gear"), for callers that build faults in code (the rig simulator, the bench)."""
+    gears = {mesh.pinion: (mesh.pinion_dof, mesh.teeth_pinion), mesh.gear: (mesh.gear_dof, mesh.teeth_gear)}
+    body = {"pinion": mesh.pinion, "gear": mesh.gear}.get(gear, gear)
+    if mesh.pinion_dof is None or body not in gears:
+        raise ModelError(f"tooth fault {name!r}: no gear {gear!r} on mesh {mesh.name!r}; gears: "
+                         f"{[mesh.pinion, mesh.gear] if mesh.pinion_dof else 'none (a generic mesh)'}")
+    dof, teeth = gears[body]
+    if not 0 <= tooth < teeth:
+        raise ModelError(f"tooth fault {name!r}: tooth {tooth}: expected 0 .. {teeth - 1} ({body} has {teeth} teeth)")
+    if not 0.0 <= loss < 1.0:
+        raise ModelError(f"tooth fault {name!r}: loss {loss!r}: expected a fraction in [0, 1)")
+    return ToothFault(name=name, gear=body, dof=dof, teeth=teeth, tooth=int(tooth), type=FaultType.STIFFNESS_LOSS,
+                      severity=float(loss), window_start=float(window_start), window_length=float(window_length))
