@@ -33,7 +33,7 @@ from tqdm import tqdm  # noqa: E402
 from gear_dynamics.analysis.condition_monitor import Level, MonitorConfig, monitor_record  # noqa: E402
 from gear_dynamics.analysis.condition_simulation import RunSetup, simulate_condition_run, step_onset  # noqa: E402
 from gear_dynamics.io.models import load_model  # noqa: E402
-from gear_dynamics.model.spec import FaultType, ToothFault  # noqa: E402
+from gear_dynamics.model.spec.tooth_faults import stiffness_loss_fault  # noqa: E402
 
 SPEEDS = (100.0, 150.0, 200.0, 250.0)          # rad/s, input shaft
 TORQUES = (50.0, 100.0, 200.0)                 # N m, brake on gear4
@@ -43,8 +43,7 @@ TOOTH = 5
 ONSET, AFTER = 60, 40
 INDICATORS = ("fm4", "na4", "m6a", "m8a", "nb4", "crest_factor", "residual_rms", "energy_ratio", "fm0",
               "sideband_level_factor", "model_residual_rms", "model_residual_kurtosis")
-FAULT = ToothFault(name="crack", gear="gear1", dof="input.theta", teeth=17, tooth=TOOTH,
-                   type=FaultType.STIFFNESS_LOSS, severity=0.1, window_start=0.0, window_length=1.0)
+FAULT = stiffness_loss_fault(load_model("amt_two_speed").spec.mesh("first"), "crack", "pinion", TOOTH, 0.1)
 CFG = MonitorConfig(teeth=17, revolutions_per_window=5)
 
 

@@ -53,3 +53,38 @@ def test_speed_bands_keep_their_own_baselines():
     mon = ConditionMonitor(one_band)
     monitor_record(*slow, one_band, monitor=mon)
     assert any(wc.level > Level.OK for wc in monitor_record(*fast, one_band, monitor=mon))
+
+
+def test_a_stream_in_any_blocking_finds_the_record_s_windows():
+    from gear_dynamics.analysis.condition_stream import ConditionStream
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(80, 3, impulse_from_rev=60)
+    model = stream(80, 3)[1] + 0.05 * np.sin(3 * u / Z)    # healthy model, imperfect at shaft order 3
+    whole = monitor_record(t, x, u, w, cfg, model_signal=model)
+    rng = np.random.default_rng(0)
+    cuts = np.sort(rng.choice(np.arange(1, len(t)), size=300, replace=False))
+    s = ConditionStream(cfg)
+    got = []
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(t)]):
+        got += s.push(t[a:b], x[a:b], u[a:b], w[a:b], model[a:b])
+    assert len(got) == len(whole) == 19
+    for g, h in zip(got, whole):
+        assert (g.first_revolution, g.level, g.tooth, g.t_start, g.t_end) == \
+            (h.first_revolution, h.level, h.tooth, h.t_start, h.t_end)
+        assert g.metrics == h.metrics
+    assert got[-1].level == Level.ERROR and got[-1].tooth == 6
+
+
+def test_a_gap_restarts_the_revolution_count_but_keeps_the_baseline():
+    from gear_dynamics.analysis.condition_stream import ConditionStream
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(100, 4)
+    s = ConditionStream(cfg)
+    half = len(t) // 2 + 77           # mid-revolution
+    first = s.push(t[:half], x[:half], u[:half], w[:half])
+    skip = half + 1000                # 1000 samples lost
+    second = s.push(t[skip:], x[skip:], u[skip:], w[skip:])
+    assert s.gaps == 1 and len(first) == 12
+    assert second[0].first_revolution == math.ceil(u[skip] / (2 * math.pi * Z))
+    assert all(wc.baseline_ready for wc in second)       # the band's baseline was learned before the gap
+    assert all(wc.level == Level.OK for wc in first + second)

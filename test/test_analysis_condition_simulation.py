@@ -15,10 +15,9 @@ import pytest
 from gear_dynamics.analysis.condition_monitor import Level, MonitorConfig, monitor_record
 from gear_dynamics.analysis.condition_simulation import RunSetup, simulate_condition_run, step_onset
 from gear_dynamics.io.models import load_model
-from gear_dynamics.model.spec import FaultType, ToothFault
+from gear_dynamics.model.spec.tooth_faults import stiffness_loss_fault
 
-FAULT = ToothFault(name="crack", gear="gear1", dof="input.theta", teeth=17, tooth=5,
-                   type=FaultType.STIFFNESS_LOSS, severity=0.1, window_start=0.0, window_length=1.0)
+FAULT = stiffness_loss_fault(load_model("amt_two_speed").spec.mesh("first"), "crack", "pinion", 5, 0.1)
 ONSET = 55          # revolutions after the warm-up
 REVS = 90
 

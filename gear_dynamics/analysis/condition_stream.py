@@ -1,0 +1,66 @@
+"""Condition monitoring on a stream of sample blocks: the windows ``monitor_record`` finds in the
+whole record, found block by block as the samples arrive (what a live node feeds).
+
+``ConditionStream.push(time, signal, tooth_phase, speed, model=None)`` appends a block of
+consecutive samples and returns the windows of whole revolutions completed by it. A window is
+evaluated once a sample at or past its end has arrived (the angle resampling interpolates
+between the samples bracketing each grid point), on exactly the samples ``monitor_record`` would
+use, so a record pushed in any blocking gives the same windows (tested). A gap (a time step
+over 1.5 x the previous one, or the phase not increasing) drops the open window and starts
+counting revolutions afresh; the baselines (the ConditionMonitor) are kept.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gear_dynamics.analysis.condition_monitor import ConditionMonitor, MonitorConfig, WindowCondition, monitor_record
+
+
+class ConditionStream:
+    def __init__(self, config: MonitorConfig, monitor: ConditionMonitor | None = None):
+        self.config = config
+        self.monitor = monitor or ConditionMonitor(config)
+        self.gaps = 0
+        self._reset()
+
+    def _reset(self) -> None:
+        self._buf = None            # (t, x, u, w, m) arrays of the open window's samples
+        self._next_rev = None       # revolution index where the next window starts
+
+    def push(self, time, signal, tooth_phase, speed, model=None) -> list[WindowCondition]:
+        t, x, u, w = (np.asarray(a, float) for a in (time, signal, tooth_phase, speed))
+        m = np.full(len(t), np.nan) if model is None else np.asarray(model, float)
+        if len(t) == 0:
+            return []
+        if self._buf is not None and self._is_gap(t[0], u[0]):
+            self.gaps += 1
+            self._reset()
+        new = (t, x, u, w, m)
+        self._buf = new if self._buf is None else tuple(np.concatenate([a, b]) for a, b in zip(self._buf, new))
+        return self._windows(model is not None)
+
+    def _is_gap(self, t_first: float, u_first: float) -> bool:
+        t, u = self._buf[0], self._buf[2]
+        step = t[-1] - t[-2] if len(t) > 1 else math.inf
+        return (t_first - t[-1]) > 1.5 * step or u_first <= u[-1]
+
+    def _windows(self, with_model: bool) -> list[WindowCondition]:
+        cfg = self.config
+        rev = 2.0 * math.pi * cfg.teeth
+        t, x, u, w, m = self._buf
+        if self._next_rev is None:
+            self._next_rev = int(math.ceil(u[0] / rev - 1e-12))
+        out = []
+        while u[-1] >= (self._next_rev + cfg.revolutions_per_window) * rev:
+            k, k_end = self._next_rev, self._next_rev + cfg.revolutions_per_window
+            i0 = max(0, int(np.searchsorted(u, k * rev, side="right")) - 1)       # the sample at or before the start
+            i1 = int(np.searchsorted(u, k_end * rev, side="left"))               # the first at or past the end
+            s = slice(i0, i1 + 1)
+            out += monitor_record(t[s], x[s], u[s], w[s], cfg, model_signal=m[s] if with_model else None,
+                                  monitor=self.monitor)
+            self._next_rev = k_end
+            self._buf = tuple(a[i1 - 1 if i1 > 0 else 0:] for a in self._buf)
+            t, x, u, w, m = self._buf
+        return out
