@@ -17,6 +17,7 @@ CONSOLE_SCRIPTS = [
     'recorder = gear_dynamics.nodes.recorder:main',
     'player = gear_dynamics.nodes.player:main',
     'mesh_analyzer = gear_dynamics.nodes.mesh_analyzer:main',
+    'condition_monitor = gear_dynamics.nodes.condition_monitor:main',
     'live_view = gear_dynamics.nodes.live_view:main',
     'can_bridge = gear_dynamics.nodes.can_bridge:main',
     'rig_simulator = gear_dynamics.nodes.rig_simulator:main',

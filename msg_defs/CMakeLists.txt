@@ -19,6 +19,7 @@ set(msg_files
   "msg/MeshAnalysis.msg"
   "msg/DampingCommand.msg"
   "msg/CanFrame.msg"
+  "msg/GearCondition.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -101,7 +101,7 @@ def test_measured_stream_step_is_set_by_the_top_speed():
     assert slow.dt == pytest.approx(2 * math.pi / (23 * 6000 * RPM) / 64)
 
 
-@pytest.mark.parametrize("module", ["can_bridge", "rig_simulator"])
+@pytest.mark.parametrize("module", ["can_bridge", "rig_simulator", "condition_monitor"])
 def test_config_file_holds_every_parameter_default(repo_root, module):
     import importlib
 

@@ -14,28 +14,28 @@ SPEED = 100.0        # rad/s
 DT = 1e-4
 
 
-def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
-    from builtin_interfaces.msg import Time
-    from rclpy.serialization import serialize_message
-
-    from gear_dynamics.io.bag.writer import BagWriter
-    from gear_dynamics_msgs.msg import MeshStateBlock
+def synthetic_stream(revs=120, bump_from_rev=None, tooth=9, seed=0):
+    """(t, measured, healthy model, mesh phase): a 17-tooth pinion at 100 rad/s, DTE noise 3e-8 m, and
+    from ``bump_from_rev`` on a once-per-revolution bump in ``tooth``'s window the model does not have."""
     rng = np.random.default_rng(seed)
     n_total = int(revs * 2 * math.pi / SPEED / DT)
     t = np.arange(n_total) * DT
     phi = Z * SPEED * t
     clean = 1e-6 * (1.0 + 0.2 * np.cos(phi) + 0.05 * np.cos(2 * phi + 0.3))
     bump = 8e-8 * np.exp(-0.5 * ((np.mod(phi, 2 * math.pi * Z) / (2 * math.pi) - tooth - 0.5) / 0.15) ** 2)
+    measured = clean + 3e-8 * rng.standard_normal(n_total)
     if bump_from_rev is not None:
-        clean_meas = clean + np.where(phi >= 2 * math.pi * Z * bump_from_rev, bump, 0.0)
-    else:
-        clean_meas = clean
-    measured = clean_meas + 3e-8 * rng.standard_normal(n_total)
-    w = BagWriter(path)
-    w.add_topic("/rig/measured", "gear_dynamics_msgs/msg/MeshStateBlock")
-    w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock")
-    n = 200
-    for k in range(n_total // n):
+        measured += np.where(phi >= 2 * math.pi * Z * bump_from_rev, bump, 0.0)
+    return t, measured, clean, phi
+
+
+def block_messages(t, measured, clean, phi, n=200):
+    """(topic, MeshStateBlock) pairs of the stream, blocks of n samples, stamps from 0."""
+    from builtin_interfaces.msg import Time
+
+    from gear_dynamics_msgs.msg import MeshStateBlock
+    out = []
+    for k in range(len(t) // n):
         s = slice(k * n, (k + 1) * n)
         ns = int(round(t[k * n] * 1e9))
         for topic, x, name in (("/rig/measured", measured, "m+perturbed"), ("/gear/state", clean, "m")):
@@ -44,7 +44,19 @@ def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
                                  pinion_speed=[SPEED] * n, gear_speed=[SPEED / 3] * n, mesh_phase=phi[s].tolist(),
                                  contact_state=[1] * n)
             msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-            w.write(topic, serialize_message(msg), ns)
+            out.append((topic, ns, msg))
+    return out
+
+
+def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
+    from rclpy.serialization import serialize_message
+
+    from gear_dynamics.io.bag.writer import BagWriter
+    w = BagWriter(path)
+    w.add_topic("/rig/measured", "gear_dynamics_msgs/msg/MeshStateBlock")
+    w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock")
+    for topic, ns, msg in block_messages(*synthetic_stream(revs, bump_from_rev, tooth, seed)):
+        w.write(topic, serialize_message(msg), ns)
     w.close()
     return path
 

@@ -151,6 +151,9 @@ class ConditionMonitor:
         scores, levels = {}, {}
         for name, value in metrics.items():
             st = band.stats.setdefault(name, _Stats())
+            if not math.isfinite(value):   # e.g. no model samples in the window: neither learned nor judged
+                scores[name], levels[name] = math.nan, Level.OK
+                continue
             if learning:
                 st.add(value)
                 scores[name], levels[name] = math.nan, Level.OK

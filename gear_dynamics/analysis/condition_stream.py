@@ -18,6 +18,19 @@ import numpy as np
 from gear_dynamics.analysis.condition_monitor import ConditionMonitor, MonitorConfig, WindowCondition, monitor_record
 
 
+def model_at(measured_t, model_t, model_x) -> np.ndarray:
+    """The model stream (``model_t`` s increasing, ``model_x``) at the measured times, linearly
+    interpolated; NaN outside it and across its gaps (a step over 3 x its median step)."""
+    t, x = np.asarray(model_t, float), np.asarray(model_x, float)
+    mt = np.asarray(measured_t, float)
+    y = np.interp(mt, t, x, left=np.nan, right=np.nan)
+    if len(t) > 1:
+        dt = np.median(np.diff(t))
+        i = np.clip(np.searchsorted(t, mt), 1, len(t) - 1)
+        y[(t[i] - t[i - 1]) > 3 * dt] = np.nan
+    return y
+
+
 class ConditionStream:
     def __init__(self, config: MonitorConfig, monitor: ConditionMonitor | None = None):
         self.config = config

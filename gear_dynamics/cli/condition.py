@@ -57,19 +57,9 @@ def _teeth(args, block, mesh: str) -> int:
     return m.teeth_pinion if args.gear == "pinion" else m.teeth_gear
 
 
-def _model_on(measured_t, model_sig):
-    """The model DTE at the measured times; NaN where the model stream has a gap (> 3 of its periods)."""
-    t, x = model_sig.t, model_sig.x
-    y = np.interp(measured_t, t, x, left=np.nan, right=np.nan)
-    if len(t) > 1:
-        dt = np.median(np.diff(t))
-        i = np.clip(np.searchsorted(t, measured_t), 1, len(t) - 1)
-        y[(t[i] - t[i - 1]) > 3 * dt] = np.nan
-    return y
-
-
 def run(args) -> int:
     from gear_dynamics.analysis.condition_monitor import MonitorConfig, monitor_record
+    from gear_dynamics.analysis.condition_stream import model_at
     from gear_dynamics.cli.validate_bag import measured_signal
     from gear_dynamics.io.output_paths import check_writable
     targets = {flag: check_writable(p, flag) for flag, p in (("--json", args.json), ("--plot", args.plot))
@@ -80,7 +70,10 @@ def run(args) -> int:
     speed = np.concatenate([np.asarray(b.pinion_speed if args.gear == "pinion" else b.gear_speed, float)
                             for b in blocks])
     teeth = _teeth(args, blocks[0], mesh)
-    model = _model_on(meas.t, measured_signal(model_blocks, t0_ns, "dte")) if model_blocks else None
+    model = None
+    if model_blocks:
+        ms = measured_signal(model_blocks, t0_ns, "dte")
+        model = model_at(meas.t, ms.t, ms.x)
     cfg = MonitorConfig(teeth=teeth, revolutions_per_window=args.revolutions_per_window,
                         baseline_windows=args.baseline_windows, warn_sigma=args.warn_sigma,
                         error_sigma=args.error_sigma)

@@ -22,6 +22,7 @@ DRIVE = "/rig/drive"                  # gear_dynamics_msgs/DriveState
 STATE = "/gear/state"                 # gear_dynamics_msgs/MeshStateBlock, one per mesh per block
 ANALYSIS = "/gear/analysis"           # gear_dynamics_msgs/MeshAnalysis
 DAMPING_CMD = "/gear/damping_cmd"     # gear_dynamics_msgs/DampingCommand (a block of per-sample commands)
+CONDITION = "/gear/condition"         # gear_dynamics_msgs/GearCondition, one per monitored gear and window
 MEASURED = "/rig/measured"            # gear_dynamics_msgs/MeshStateBlock from the rig (or the rig simulator)
 CAN_RX = "/rig/can/rx"                # gear_dynamics_msgs/CanFrame
 CAN_TX = "/rig/can/tx"                # gear_dynamics_msgs/CanFrame

@@ -1,0 +1,180 @@
+"""condition_monitor: gear condition per window of whole revolutions, GearCondition on /gear/condition,
+levels on /diagnostics.
+
+    ros2 run gear_dynamics condition_monitor --ros-args --params-file config/condition_monitor.yaml
+
+A thin adapter over ``gear_dynamics.analysis.condition_stream.ConditionStream`` (the windows,
+indicators, baselines per speed band and levels of docs/condition.md, the same code as
+``gear-dynamics condition BAG``): the measured MeshStateBlocks of one mesh (``/rig/measured``)
+are its samples, the monitored gear's tooth phase is their mesh phase; the healthy model's
+MeshStateBlocks (``/gear/state``, the live model under the same drive) give the model-based
+residual, interpolated at the measured samples' stamps. A measured block waits up to
+``model_wait_s`` for the model stream to cover it, then goes in without the model (its windows
+carry no model-based indicators). Runs on a bag replay exactly as live (sample stamps, not the
+wall clock, place every sample).
+
+Diagnostics: the latest window's level (OK while a band's baseline is learned), its worst
+indicator and the suspected tooth.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from rclpy.node import Node
+
+from gear_dynamics.errors import GearDynamicsError
+from gear_dynamics.nodes import topics
+from gear_dynamics.nodes.diagnostics import ERROR, OK, WARN, Diagnostics
+from gear_dynamics.nodes.parameters import Param, declare_parameters
+from gear_dynamics.nodes.runner import run_node
+
+NODE_NAME = "condition_monitor"
+LEVELS = {0: OK, 1: WARN, 2: ERROR}
+MODEL_KEEP_S = 5.0        # model samples kept behind the oldest waiting measured block
+
+PARAMS = (
+    Param("measured_topic", topics.MEASURED, "MeshStateBlock topic of the measurement"),
+    Param("model_topic", topics.STATE, "MeshStateBlock topic of the healthy model ('' = no model-based residual)"),
+    Param("mesh", "", "mesh to monitor (MeshStateBlock.mesh_name); empty: the first seen"),
+    Param("gear", "pinion", "gear whose revolutions are averaged", choices=("pinion", "gear")),
+    Param("teeth", 0, "its tooth count; 0: from the model named in the messages", low=0, high=10000),
+    Param("revolutions_per_window", 5, "revolutions per TSA window", low=1, high=10000),
+    Param("baseline_windows", 10, "windows per speed band that learn the baseline", low=2, high=100000),
+    Param("warn_sigma", 6.0, "WARN above the baseline mean + this x spread", low=0.1, high=1e6),
+    Param("error_sigma", 10.0, "ERROR above the baseline mean + this x spread", low=0.1, high=1e6),
+    Param("model_wait_s", 0.5, "how long a measured block waits for the model stream to cover it", unit="s",
+          low=0.0, high=60.0),
+)
+
+
+def block_samples(msg, t0_ns: int):
+    """(t s relative to t0_ns, dte, mesh phase, pinion speed, gear speed) of a MeshStateBlock."""
+    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    n = len(msg.dte)
+    t = (stamp - t0_ns) * 1e-9 + np.arange(n) * msg.sample_period
+    return (t, np.asarray(msg.dte, float), np.asarray(msg.mesh_phase, float),
+            np.asarray(msg.pinion_speed, float), np.asarray(msg.gear_speed, float))
+
+
+def condition_message(wc, t0_ns: int, model_name: str, mesh: str, gear: str, teeth: int, with_model: bool):
+    """A gear_dynamics_msgs/GearCondition from a WindowCondition."""
+    from gear_dynamics_msgs.msg import GearCondition
+    msg = GearCondition()
+    ns = t0_ns + int(round(wc.t_start * 1e9))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    msg.model_name, msg.mesh_name, msg.gear, msg.teeth = model_name, mesh, gear, int(teeth)
+    msg.first_revolution, msg.revolutions = int(wc.first_revolution), int(wc.revolutions)
+    msg.window_duration, msg.speed, msg.speed_band = float(wc.t_end - wc.t_start), float(wc.speed), int(wc.band)
+    msg.baseline_ready = bool(wc.baseline_ready)
+    msg.model_residual = bool(with_model and math.isfinite(wc.metrics.get("model_residual_rms", math.nan)))
+    msg.level, msg.worst_indicator = int(wc.level), wc.worst_indicator
+    msg.suspected_tooth, msg.peak_tooth_phase = int(wc.tooth), float(wc.peak_tooth_phase)
+    names = list(wc.metrics)
+    msg.indicator_names = names
+    msg.indicator_values = [float(wc.metrics[n]) for n in names]
+    msg.indicator_scores = [float(wc.scores[n]) for n in names]
+    return msg
+
+
+class ConditionMonitorNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.p = declare_parameters(self, PARAMS)
+        from gear_dynamics_msgs.msg import GearCondition, MeshStateBlock
+        self.stream = None                  # ConditionStream, built at the first block (teeth known then)
+        self.t0_ns = None
+        self.mesh = self.p["mesh"] or None
+        self.model_name = ""
+        self.pending: list = []             # measured blocks waiting for the model stream
+        self.model_t, self.model_x = np.zeros(0), np.zeros(0)
+        self.windows = self.without_model = 0
+        self.pub = self.create_publisher(GearCondition, topics.CONDITION, topics.qos())
+        self.create_subscription(MeshStateBlock, self.p["measured_topic"], self.on_measured, topics.state_qos())
+        if self.p["model_topic"]:
+            self.create_subscription(MeshStateBlock, self.p["model_topic"], self.on_model, topics.state_qos())
+        self.diag = Diagnostics(self, "gear condition")
+        self.diag.set(OK, f"waiting for {self.p['measured_topic']}")
+
+    def _start(self, msg) -> bool:
+        from gear_dynamics.analysis.condition_monitor import MonitorConfig
+        from gear_dynamics.analysis.condition_stream import ConditionStream
+        p = self.p
+        teeth = p["teeth"]
+        try:
+            if not teeth:
+                from gear_dynamics.io.models import load_model
+                m = load_model(msg.model_name.split("+")[0]).spec.mesh(self.mesh)
+                teeth = m.teeth_pinion if p["gear"] == "pinion" else m.teeth_gear
+            cfg = MonitorConfig(teeth=int(teeth), revolutions_per_window=p["revolutions_per_window"],
+                                baseline_windows=p["baseline_windows"], warn_sigma=p["warn_sigma"],
+                                error_sigma=p["error_sigma"])
+        except GearDynamicsError as err:
+            self.diag.set(ERROR, f"cannot monitor {msg.model_name}/{self.mesh}: {err} (set the parameter teeth)")
+            return False
+        self.stream = ConditionStream(cfg)
+        self.t0_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.model_name = msg.model_name
+        self.get_logger().info(f"monitoring {msg.model_name}/{self.mesh} {p['gear']} ({teeth} teeth), windows of "
+                               f"{cfg.revolutions_per_window} revolutions")
+        return True
+
+    def on_measured(self, msg) -> None:
+        self.mesh = self.mesh or msg.mesh_name
+        if msg.mesh_name != self.mesh or not len(msg.dte):
+            return
+        if self.stream is None and not self._start(msg):
+            return
+        self.pending.append(block_samples(msg, self.t0_ns))
+        self._drain()
+
+    def on_model(self, msg) -> None:
+        if self.t0_ns is None or msg.mesh_name != self.mesh or not len(msg.dte):
+            return
+        t, x = block_samples(msg, self.t0_ns)[:2]
+        keep = self.model_t >= (self.pending[0][0][0] if self.pending else t[0]) - MODEL_KEEP_S
+        self.model_t = np.concatenate([self.model_t[keep], t])
+        self.model_x = np.concatenate([self.model_x[keep], x])
+        self._drain()
+
+    def _drain(self) -> None:
+        from gear_dynamics.analysis.condition_stream import model_at
+        use_model = bool(self.p["model_topic"])
+        while self.pending:
+            t, x, u, wp, wg = self.pending[0]
+            covered = len(self.model_t) and self.model_t[-1] >= t[-1]
+            waited = self.pending[-1][0][-1] - t[-1] > self.p["model_wait_s"]
+            if use_model and not covered and not waited:
+                return
+            self.pending.pop(0)
+            model = model_at(t, self.model_t, self.model_x) if use_model and len(self.model_t) else None
+            if use_model and (model is None or not np.all(np.isfinite(model))):
+                self.without_model += 1
+            speed = wp if self.p["gear"] == "pinion" else wg
+            for wc in self.stream.push(t, x, u, speed, model if use_model else None):
+                self._publish(wc, use_model)
+
+    def _publish(self, wc, with_model: bool) -> None:
+        self.windows += 1
+        self.pub.publish(condition_message(wc, self.t0_ns, self.model_name, self.mesh, self.p["gear"],
+                                           self.stream.config.teeth, with_model))
+        who = f"{self.mesh} {self.p['gear']}"
+        if not wc.baseline_ready:
+            text = f"{who}: learning the baseline of speed band {wc.band}"
+        else:
+            score = wc.scores.get(wc.worst_indicator, math.nan)
+            text = (f"{who}: {wc.level.name} {wc.worst_indicator} (score {score:.1f}), suspected tooth {wc.tooth}"
+                    if wc.level else f"{who}: OK")
+        self.diag.set(LEVELS[int(wc.level)], text, windows=self.windows, speed_rad_s=wc.speed, band=wc.band,
+                      suspected_tooth=wc.tooth, worst_indicator=wc.worst_indicator,
+                      blocks_without_model=self.without_model, gaps=self.stream.gaps,
+                      **{f"score.{n}": v for n, v in wc.scores.items()})
+
+
+def main(args=None) -> int:
+    return run_node(ConditionMonitorNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
