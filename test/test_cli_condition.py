@@ -97,3 +97,14 @@ def test_condition_command_bad_input_is_one_line(tmp_path, capsys):
     assert rc == 2 and "/nope" in err
     rc, _, err = run(capsys, ["condition", str(bag), "--teeth", str(Z), "--json", str(tmp_path / "no" / "x.json")])
     assert rc == 2 and "--json" in err
+
+
+def test_condition_command_on_the_recorded_sample_bag(repo_root, tmp_path, capsys):
+    """The healthy recorded run (rig simulator's measured stream, live model on /gear/state): no
+    alarm, the teeth from the model named in the messages, FM4 near the Gaussian 3."""
+    rc, out, _ = run(capsys, ["condition", str(repo_root / "bags" / "sample_run"), "--json", str(tmp_path / "s.json")])
+    assert rc == 0 and "pinion (17 teeth)" in out and "first WARN: none" in out and "first ERROR: none" in out
+    windows = json.loads((tmp_path / "s.json").read_text())
+    assert len(windows) == 13 and sum(w["baseline_ready"] for w in windows) == 3
+    assert all(2.4 < w["metrics"]["fm4"] < 3.8 for w in windows)
+    assert all(w["metrics"]["model_residual_rms"] is not None for w in windows)
