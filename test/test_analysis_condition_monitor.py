@@ -88,3 +88,18 @@ def test_a_gap_restarts_the_revolution_count_but_keeps_the_baseline():
     assert second[0].first_revolution == math.ceil(u[skip] / (2 * math.pi * Z))
     assert all(wc.baseline_ready for wc in second)       # the band's baseline was learned before the gap
     assert all(wc.level == Level.OK for wc in first + second)
+
+
+def test_a_record_with_a_gap_has_no_window_across_it():
+    """Dropped blocks (a live model falling behind, a skipped measured block): interpolating the
+    missing second would be a fault-like bump; windows are whole revolutions of a continuous piece."""
+    from gear_dynamics.analysis.condition_monitor import continuous_segments
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(120, 6)
+    keep = np.r_[0:30_000, 31_500:len(t)]          # 1500 samples (2.3 revolutions) lost
+    t, x, u, w = t[keep], x[keep] + 1e-3 * (np.arange(len(keep)) >= 30_000), u[keep], w[keep]
+    assert [(s.start, s.stop) for s in continuous_segments(t, u)] == [(0, 30_000), (30_000, len(t))]
+    windows = monitor_record(t, x, u, w, cfg)
+    span = 4 * 2 * math.pi / 30.0
+    assert all(wc.t_end - wc.t_start < span for wc in windows)
+    assert all(wc.level == Level.OK for wc in windows)

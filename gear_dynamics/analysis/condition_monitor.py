@@ -42,11 +42,14 @@ class Level(IntEnum):
     ERROR = 2
 
 
-# the indicators whose healthy spread a baseline of ~10 windows estimates well enough: the
-# higher moments (M6A, M8A) and NB4 have heavy right tails (12-23 sigma seen on healthy noise,
-# test_analysis_condition_monitor), so they are reported but do not set the level by default
-SIGNAL_ALARMS = ("fm4", "na4", "residual_rms", "crest_factor")
-MODEL_ALARMS = ("model_residual_rms", "model_residual_kurtosis")
+# The indicators that set the level by default: those whose healthy scores stay well below
+# ERROR. bench/bench_condition.py, 30 simulated minutes of healthy running (9897 windows, a
+# 10-window baseline each): largest healthy score NA4 7.3, residual RMS 4.2, crest factor 2.7,
+# model residual RMS 5.2 sigma; but FM4 13.7, model residual kurtosis 12.1, M6A 24, M8A 57, NB4
+# 16 (heavy right tails that a 10-window baseline cannot estimate): those are computed, scored
+# and published, and can be added to alarm_indicators, at the price of false alarms.
+SIGNAL_ALARMS = ("na4", "residual_rms", "crest_factor")
+MODEL_ALARMS = ("model_residual_rms",)
 
 
 @dataclass(frozen=True)
@@ -170,23 +173,44 @@ class ConditionMonitor:
                                not learning, metrics, scores, levels, levels[worst], worst, tooth, peak)
 
 
+def continuous_segments(time, tooth_phase) -> list[slice]:
+    """The record cut at its gaps: a time step over 1.5 x the median step, or the phase not increasing
+    (dropped blocks, a restart); revolutions are whole only within a segment."""
+    t, u = np.asarray(time, float), np.asarray(tooth_phase, float)
+    if len(t) < 2:
+        return [slice(0, len(t))]
+    dt = np.diff(t)
+    cut = np.flatnonzero((dt > 1.5 * np.median(dt)) | (np.diff(u) <= 0)) + 1
+    edges = np.r_[0, cut, len(t)]
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b - a >= 2]
+
+
 def monitor_record(time, signal, tooth_phase, speed, config: MonitorConfig, model_signal=None,
                    monitor: ConditionMonitor | None = None) -> list[WindowCondition]:
     """Cut a record into windows of whole revolutions and evaluate each, in order.
 
     ``tooth_phase`` (rad) is the monitored gear's tooth phase (the mesh phase), ``speed`` its
     angular speed per sample (rad/s), ``model_signal`` the healthy model's signal at the same
-    samples (for the model-based residual).
+    samples (for the model-based residual). A window never spans a gap (``continuous_segments``).
     """
     t = np.asarray(time, float)
     x = np.asarray(signal, float)
     u = np.asarray(tooth_phase, float)
     w = np.asarray(speed, float)
+    m = None if model_signal is None else np.asarray(model_signal, float)
     monitor = monitor or ConditionMonitor(config)
+    out = []
+    for seg in continuous_segments(t, u):
+        out += _segment_windows(t[seg], x[seg], u[seg], w[seg], None if m is None else m[seg], monitor)
+    return out
+
+
+def _segment_windows(t, x, u, w, model, monitor: ConditionMonitor) -> list[WindowCondition]:
+    config = monitor.config
     revs, k0 = angle_resample(x, u, config.teeth, config.samples_per_tooth)
     model_revs = None
-    if model_signal is not None:
-        model_revs, _ = angle_resample(x - np.asarray(model_signal, float), u, config.teeth, config.samples_per_tooth)
+    if model is not None:
+        model_revs, _ = angle_resample(x - model, u, config.teeth, config.samples_per_tooth)
     rev = 2.0 * math.pi * config.teeth
     out = []
     R = config.revolutions_per_window
