@@ -48,7 +48,9 @@ def block_messages(t, measured, clean, phi, n=200):
     return out
 
 
-def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
+def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0, injected=None):
+    """The synthetic stream as a bag; ``injected``: rig_simulator /diagnostics values of the fault."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
 
     from gear_dynamics.io.bag.writer import BagWriter
@@ -57,6 +59,11 @@ def write_bag(path, revs=120, bump_from_rev=None, tooth=9, seed=0):
     w.add_topic("/gear/state", "gear_dynamics_msgs/msg/MeshStateBlock")
     for topic, ns, msg in block_messages(*synthetic_stream(revs, bump_from_rev, tooth, seed)):
         w.write(topic, serialize_message(msg), ns)
+    if injected:
+        w.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+        st = DiagnosticStatus(name="rig_simulator: rig simulator",
+                              values=[KeyValue(key=k, value=str(v)) for k, v in injected.items()])
+        w.write("/diagnostics", serialize_message(DiagnosticArray(status=[st])), 1)
     w.close()
     return path
 
@@ -75,10 +82,16 @@ def test_condition_command_healthy_ok_faulty_tooth_error(tmp_path, capsys):
     assert len(windows) == 23 and all(w["level"] == "OK" for w in windows)
     assert all(2.0 < w["metrics"]["fm4"] < 4.5 for w in windows)
 
-    faulty = write_bag(tmp_path / "faulty", bump_from_rev=80, seed=2)
+    onset = 80 * 2 * math.pi / SPEED             # s: revolution 80 (stream and profile time start at 0)
+    faulty = write_bag(tmp_path / "faulty", bump_from_rev=80, seed=2,
+                       injected={"fault": "first/pinion tooth 9", "fault_start_s": onset, "fault_loss": 0.1,
+                                 "fault_growth_per_s": 0.0, "fault_severity": 0.1})
     rc, out, _ = run(capsys, ["condition", str(faulty), "--teeth", str(Z), "--json", str(tmp_path / "f.json"),
                               "--plot", str(tmp_path / "f.png")])
     assert rc == 0 and (tmp_path / "f.png").stat().st_size > 10_000
+    assert "injected (rig_simulator /diagnostics): first/pinion tooth 9, loss 0.1" in out
+    assert "5.0 revolutions after the onset, severity then 0.1, suspected tooth 9 (right" in out
+    assert "0 ERROR windows before the onset" in out
     windows = json.loads((tmp_path / "f.json").read_text())
     errors = [w for w in windows if w["level"] == "ERROR"]
     assert errors and errors[0]["first_revolution"] == 80 and {w["tooth"] for w in errors} == {9}

@@ -91,7 +91,8 @@ def na4(residual, mean_variance: float) -> float:
     """Zakrajsek's NA4 = m_4(e) / (mean over records j of m_2(e_j))^2: the residual's fourth moment
     over the squared variance of the residual averaged over the run's records up to this one (the
     'trended' variance, so that growing damage keeps a kurtosis-like value); with the current
-    record alone it is the residual's kurtosis."""
+    record alone it is the residual's kurtosis. ``condition_monitor`` passes the median of the
+    records' variances instead of their mean, so one start transient does not dominate it."""
     return _moment(residual, 4) / mean_variance ** 2 if mean_variance > 0 else math.nan
 
 

@@ -8,11 +8,12 @@ healthy model does not explain, synchronous with this gear (its RMS and kurtosis
 
 Baseline and alarms. Windows are grouped by speed band (bands of ``speed_band_ratio`` in the
 gear's mean speed, so a baseline learned at one speed is not applied at another). The first
-``baseline_windows`` windows of a band learn each indicator's mean and standard deviation
-(the baseline; these windows report OK). After that, an indicator is at WARN above
+``baseline_windows`` windows of a band learn each indicator's mean and standard deviation,
+windows further than 3.5 MAD-sigmas from the median left out (so one window of a start transient
+does not set the spread; these windows report OK). After that, an indicator is at WARN above
 ``mean + warn_sigma x spread`` and ERROR above ``mean + error_sigma x spread``, with spread =
-max(std, ``min_relative_spread`` x |mean|) (a near-constant baseline must not turn rounding into
-alarms); only increases alarm (every indicator here grows with tooth damage). The window's
+max(std, ``min_relative_spread`` x |mean|) (a near-constant baseline must not turn rounding
+into alarms); only increases alarm (every indicator here grows with tooth damage). The window's
 level is the worst of the ``alarm_indicators``; the suspected tooth is the tooth whose window
 holds the most residual energy (the model-based residual when there is one).
 """
@@ -33,6 +34,9 @@ from gear_dynamics.analysis.condition_indicators import (
 )
 from gear_dynamics.analysis.tsa import SynchronousAverage, angle_resample, residual_signal
 from gear_dynamics.errors import ModelError
+
+MAD_TO_SIGMA = 1.4826      # sigma of a Gaussian = 1.4826 x its median absolute deviation
+OUTLIER_MADS = 3.5         # baseline windows further than this from the median are not learned
 
 
 class Level(IntEnum):
@@ -78,20 +82,22 @@ class MonitorConfig:
 
 @dataclass
 class _Stats:
-    """Running mean and variance (Welford) of one indicator in one band."""
-    n: int = 0
-    mean: float = 0.0
-    m2: float = 0.0
+    """The baseline of one indicator in one band: mean and standard deviation of the baseline
+    windows after rejecting outliers beyond ``OUTLIER_MADS`` MAD-sigmas of their median (one
+    window of a start transient among them must not set the spread; the rest keep the standard
+    deviation's efficiency)."""
+    values: list = field(default_factory=list)
+    centre: float = math.nan
+    sigma: float = math.nan
 
     def add(self, x: float) -> None:
-        self.n += 1
-        d = x - self.mean
-        self.mean += d / self.n
-        self.m2 += d * (x - self.mean)
-
-    @property
-    def std(self) -> float:
-        return math.sqrt(self.m2 / (self.n - 1)) if self.n > 1 else 0.0
+        self.values.append(x)
+        v = np.asarray(self.values)
+        med = np.median(v)
+        mad = MAD_TO_SIGMA * np.median(np.abs(v - med))
+        kept = v[np.abs(v - med) <= OUTLIER_MADS * mad] if mad > 0 else v
+        self.centre = float(np.mean(kept))
+        self.sigma = float(np.std(kept, ddof=1)) if len(kept) > 1 else 0.0
 
 
 @dataclass
@@ -141,8 +147,8 @@ class ConditionMonitor:
         sig = gear_signals(avg, cfg.shaft_orders, cfg.sidebands)
         band.residual_variances.append(float(np.var(sig.residual)))
         band.envelope_variances.append(float(np.var(sig.envelope)))
-        metrics = gear_condition_metrics(sig, cfg.teeth, float(np.mean(band.residual_variances)),
-                                         float(np.mean(band.envelope_variances)))
+        metrics = gear_condition_metrics(sig, cfg.teeth, float(np.median(band.residual_variances)),
+                                         float(np.median(band.envelope_variances)))
         tooth_signal = sig.residual
         if model_avg is not None:
             model_res = residual_signal(model_avg.average, cfg.teeth, cfg.shaft_orders)
@@ -161,8 +167,8 @@ class ConditionMonitor:
                 st.add(value)
                 scores[name], levels[name] = math.nan, Level.OK
                 continue
-            spread = max(st.std, cfg.min_relative_spread * abs(st.mean), 1e-300)
-            z = (value - st.mean) / spread
+            spread = max(st.sigma, cfg.min_relative_spread * abs(st.centre), 1e-300)
+            z = (value - st.centre) / spread
             scores[name] = z
             levels[name] = (Level.ERROR if z > cfg.error_sigma else Level.WARN if z > cfg.warn_sigma
                             else Level.OK)

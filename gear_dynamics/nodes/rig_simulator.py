@@ -393,8 +393,8 @@ class RigSimulator(Node):
                       measured_lag_s=self.measured_lag)
         if self.fault is not None:     # what is injected, in the bag with /diagnostics
             f = self.fault
-            values.update(fault=f"{f.mesh}/{f.gear} tooth {f.tooth}", fault_start_s=f.start_s,
-                          fault_severity=f.severity_at(time.monotonic() - self.m0))
+            values.update(fault=f"{f.mesh}/{f.gear} tooth {f.tooth}", fault_start_s=f.start_s, fault_loss=f.loss,
+                          fault_growth_per_s=f.growth_per_s, fault_severity=f.severity_at(time.monotonic() - self.m0))
         values.update({f"rejected_{r.value}": n for r, n in self.decoder.rejected.items()})
         if self.adapter is not None:
             values.update(host_open=self.adapter.is_open, frames_dropped=self.adapter.dropped)
