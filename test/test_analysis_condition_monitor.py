@@ -103,3 +103,16 @@ def test_a_record_with_a_gap_has_no_window_across_it():
     span = 4 * 2 * math.pi / 30.0
     assert all(wc.t_end - wc.t_start < span for wc in windows)
     assert all(wc.level == Level.OK for wc in windows)
+
+
+def test_windows_without_model_samples_judge_on_the_signal_and_name_the_right_tooth():
+    """The model stream ending before the measurement (a live model stopped first): those windows have
+    no model-based indicator, the level and the tooth come from the signal's residual."""
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(100, 8, impulse_from_rev=60)
+    model = stream(100, 8)[1]
+    model[u > 2 * math.pi * Z * 80] = np.nan
+    windows = monitor_record(t, x, u, w, cfg, model_signal=model)
+    late = [wc for wc in windows if wc.first_revolution >= 80]
+    assert late and all(math.isnan(wc.metrics["model_residual_rms"]) for wc in late)
+    assert all(wc.level == Level.ERROR and wc.tooth == 6 for wc in late)

@@ -154,7 +154,8 @@ class ConditionMonitor:
             model_res = residual_signal(model_avg.average, cfg.teeth, cfg.shaft_orders)
             metrics["model_residual_rms"] = rms(model_res)
             metrics["model_residual_kurtosis"] = kurtosis(model_res)
-            tooth_signal = model_res
+            if np.all(np.isfinite(model_res)):      # else (model samples missing) the signal's residual
+                tooth_signal = model_res
         tooth, peak = suspected_tooth(tooth_signal, cfg.teeth)
         learning = band.windows < cfg.baseline_windows
         scores, levels = {}, {}
