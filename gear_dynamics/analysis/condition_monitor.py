@@ -48,10 +48,11 @@ class Level(IntEnum):
 
 # The indicators that set the level by default: those whose healthy scores stay well below
 # ERROR. bench/bench_condition.py, 30 simulated minutes of healthy running (9897 windows, a
-# 10-window baseline each): largest healthy score NA4 7.3, residual RMS 4.2, crest factor 2.7,
-# model residual RMS 5.2 sigma; but FM4 13.7, model residual kurtosis 12.1, M6A 24, M8A 57, NB4
-# 16 (heavy right tails that a 10-window baseline cannot estimate): those are computed, scored
-# and published, and can be added to alarm_indicators, at the price of false alarms.
+# 10-window baseline each; docs/condition.md): largest healthy score NA4 7.8, residual RMS 4.2,
+# crest factor 2.7, model residual RMS 5.5 sigma; but FM4 13.7, model residual kurtosis 12.1,
+# M6A 24.9, M8A 57, NB4 17.3, sideband level factor 20.5 (heavy right tails that a 10-window
+# baseline cannot estimate): those are computed, scored and published, and can be added to
+# alarm_indicators, at the price of false alarms.
 SIGNAL_ALARMS = ("na4", "residual_rms", "crest_factor")
 MODEL_ALARMS = ("model_residual_rms",)
 
