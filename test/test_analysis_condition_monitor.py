@@ -1,0 +1,118 @@
+"""Baselines per speed band and alarm levels: a healthy gear stays OK, a faulty tooth alarms with its index."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gear_dynamics.analysis.condition_monitor import ConditionMonitor, Level, MonitorConfig, monitor_record
+
+Z = 20
+
+
+def stream(revs, seed, impulse_from_rev=None, amplitude=1.0, tooth=6, impulse=0.3, spr=640, speed=30.0, noise=0.05):
+    rng = np.random.default_rng(seed)
+    theta = 2 * math.pi * np.arange(revs * spr) / spr
+    x = amplitude * (np.cos(Z * theta) + 0.3 * np.cos(2 * Z * theta)) + noise * rng.standard_normal(len(theta))
+    if impulse_from_rev is not None:
+        pos = np.mod(Z * theta, 2 * math.pi * Z) / (2 * math.pi)
+        bump = impulse * np.exp(-0.5 * ((pos - tooth - 0.5) / 0.1) ** 2)
+        x += np.where(theta >= 2 * math.pi * impulse_from_rev, bump, 0.0)
+    t = theta / speed
+    return t, x, Z * theta, np.full(len(t), speed)
+
+
+def test_healthy_gear_stays_ok_and_a_faulty_tooth_alarms_with_its_index():
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    for seed in range(6):
+        t, x, u, w = stream(160, seed)
+        windows = monitor_record(t, x, u, w, cfg)
+        assert len(windows) == 39 and all(wc.level == Level.OK for wc in windows)
+    t, x, u, w = stream(160, 7, impulse_from_rev=80)
+    windows = monitor_record(t, x, u, w, cfg)
+    before = [wc for wc in windows if wc.first_revolution + wc.revolutions <= 80]
+    after = [wc for wc in windows if wc.first_revolution >= 80]
+    assert all(wc.level == Level.OK for wc in before)
+    assert all(wc.level == Level.ERROR for wc in after)
+    assert {wc.tooth for wc in after} == {6}
+    assert after[0].levels["fm4"] == Level.ERROR
+
+
+def test_speed_bands_keep_their_own_baselines():
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4, baseline_windows=10)
+    slow = stream(64, 1, speed=30.0)
+    fast = stream(64, 2, speed=60.0, amplitude=3.0, noise=0.15)   # another speed: larger response and noise, healthy
+    mon = ConditionMonitor(cfg)
+    first = monitor_record(*slow, cfg, monitor=mon)
+    second = monitor_record(*fast, cfg, monitor=mon)
+    assert {wc.band for wc in first} != {wc.band for wc in second}
+    assert all(wc.level == Level.OK for wc in first + second)
+    assert not second[0].baseline_ready and second[-1].baseline_ready
+    # one band for both speeds: the larger healthy response at the other speed would alarm
+    one_band = MonitorConfig(teeth=Z, revolutions_per_window=4, baseline_windows=10, speed_band_ratio=100.0)
+    mon = ConditionMonitor(one_band)
+    monitor_record(*slow, one_band, monitor=mon)
+    assert any(wc.level > Level.OK for wc in monitor_record(*fast, one_band, monitor=mon))
+
+
+def test_a_stream_in_any_blocking_finds_the_record_s_windows():
+    from gear_dynamics.analysis.condition_stream import ConditionStream
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(80, 3, impulse_from_rev=60)
+    model = stream(80, 3)[1] + 0.05 * np.sin(3 * u / Z)    # healthy model, imperfect at shaft order 3
+    whole = monitor_record(t, x, u, w, cfg, model_signal=model)
+    rng = np.random.default_rng(0)
+    cuts = np.sort(rng.choice(np.arange(1, len(t)), size=300, replace=False))
+    s = ConditionStream(cfg)
+    got = []
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(t)]):
+        got += s.push(t[a:b], x[a:b], u[a:b], w[a:b], model[a:b])
+    assert len(got) == len(whole) == 19
+    for g, h in zip(got, whole):
+        assert (g.first_revolution, g.level, g.tooth, g.t_start, g.t_end) == \
+            (h.first_revolution, h.level, h.tooth, h.t_start, h.t_end)
+        assert g.metrics == h.metrics
+    assert got[-1].level == Level.ERROR and got[-1].tooth == 6
+
+
+def test_a_gap_restarts_the_revolution_count_but_keeps_the_baseline():
+    from gear_dynamics.analysis.condition_stream import ConditionStream
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(100, 4)
+    s = ConditionStream(cfg)
+    half = len(t) // 2 + 77           # mid-revolution
+    first = s.push(t[:half], x[:half], u[:half], w[:half])
+    skip = half + 1000                # 1000 samples lost
+    second = s.push(t[skip:], x[skip:], u[skip:], w[skip:])
+    assert s.gaps == 1 and len(first) == 12
+    assert second[0].first_revolution == math.ceil(u[skip] / (2 * math.pi * Z))
+    assert all(wc.baseline_ready for wc in second)       # the band's baseline was learned before the gap
+    assert all(wc.level == Level.OK for wc in first + second)
+
+
+def test_a_record_with_a_gap_has_no_window_across_it():
+    """Dropped blocks (a live model falling behind, a skipped measured block): interpolating the
+    missing second would be a fault-like bump; windows are whole revolutions of a continuous piece."""
+    from gear_dynamics.analysis.condition_monitor import continuous_segments
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(120, 6)
+    keep = np.r_[0:30_000, 31_500:len(t)]          # 1500 samples (2.3 revolutions) lost
+    t, x, u, w = t[keep], x[keep] + 1e-3 * (np.arange(len(keep)) >= 30_000), u[keep], w[keep]
+    assert [(s.start, s.stop) for s in continuous_segments(t, u)] == [(0, 30_000), (30_000, len(t))]
+    windows = monitor_record(t, x, u, w, cfg)
+    span = 4 * 2 * math.pi / 30.0
+    assert all(wc.t_end - wc.t_start < span for wc in windows)
+    assert all(wc.level == Level.OK for wc in windows)
+
+
+def test_windows_without_model_samples_judge_on_the_signal_and_name_the_right_tooth():
+    """The model stream ending before the measurement (a live model stopped first): those windows have
+    no model-based indicator, the level and the tooth come from the signal's residual."""
+    cfg = MonitorConfig(teeth=Z, revolutions_per_window=4)
+    t, x, u, w = stream(100, 8, impulse_from_rev=60)
+    model = stream(100, 8)[1]
+    model[u > 2 * math.pi * Z * 80] = np.nan
+    windows = monitor_record(t, x, u, w, cfg, model_signal=model)
+    late = [wc for wc in windows if wc.first_revolution >= 80]
+    assert late and all(math.isnan(wc.metrics["model_residual_rms"]) for wc in late)
+    assert all(wc.level == Level.ERROR and wc.tooth == 6 for wc in late)
