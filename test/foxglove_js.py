@@ -5,7 +5,7 @@ The Foxglove and Lichtblick apps read MCAP with ``@mcap/core``, parse ros2msg sc
 live server with ``@foxglove/ws-protocol``. These helpers run the scripts in test/js/ that use
 exactly those packages (versions pinned by test/js/package-lock.json) and hand back what they
 decoded as plain Python values (the scripts' plain.mjs: typed arrays as lists, NaN and
-infinities as floats), for comparison with what Python decodes.
+infinities as floats), for comparison with what rosbags decodes from the same stored schemas.
 """
 from __future__ import annotations
 
@@ -54,38 +54,53 @@ def live_client(url: str, topics, *, subprotocol: str = "foxglove.sdk.v1", secon
     return proc.returncode, json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def python_decoded(files) -> list:
-    """[(topic, log_time, plain message)] of MCAP files decoded by rclpy (the installed types)."""
-    from rclpy.serialization import deserialize_message
-    from test_bag_support import plain
-
-    from gear_dynamics.io.bag.reader import message_class, scan_file
+def python_decoded(bag: Path) -> list:
+    """[(topic, log_time, plain message)] of a bag decoded by rosbags from the schemas stored in it
+    (not from the installed types: a bag recorded before a message gained fields still decodes)."""
+    from rosbags.highlevel import AnyReader
     out = []
-    for f in files:
-        for ch, schema, _seq, log_time, _pt, data in scan_file(f):
-            cls = message_class(schema.name)
-            out.append((ch.topic, log_time, plain(deserialize_message(data, cls), cls)))
+    with AnyReader([Path(bag)]) as reader:
+        for conn, log_time, raw in reader.messages():
+            out.append((conn.topic, log_time, plain_rosbags(reader.deserialize(raw, conn.msgtype))))
     return out
 
 
-def assert_same_as_python(records: list, files) -> int:
-    """Every Foxglove-decoded record equals rclpy's decode of the same message; returns the count."""
+def plain_rosbags(v):
+    """A rosbags message (dataclasses, numpy arrays) as nested plain values, like plain.mjs writes them."""
+    import dataclasses
+
+    import numpy as np
+    if dataclasses.is_dataclass(v):
+        return {f.name: plain_rosbags(getattr(v, f.name)) for f in dataclasses.fields(v) if f.name != "__msgtype__"}
+    if isinstance(v, np.ndarray):
+        return [x.item() for x in v]
+    if isinstance(v, (list, tuple)):
+        return [plain_rosbags(x) for x in v]
+    if isinstance(v, (bytes, bytearray)):
+        return list(v)
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def assert_same_as_python(records: list, bag: Path) -> int:
+    """Every Foxglove-decoded record equals rosbags' decode of the same message; returns the count."""
     from test_bag_support import same
-    expected = python_decoded(files)
+    expected = python_decoded(bag)
     key = lambda r: (r[0], r[1])  # noqa: E731  (log-time order differs from file order across topics)
     got = sorted(((r["topic"], r["log_time"], r["message"]) for r in records), key=key)
     expected.sort(key=key)
     assert len(got) == len(expected), (len(got), len(expected))
     for g, e in zip(got, expected):
         assert g[:2] == e[:2], (g[:2], e[:2])
-        assert same(_floats(e[2]), _floats(g[2])), f"{g[0]} at {g[1]}: Foxglove {g[2]} != rclpy {e[2]}"
+        assert same(_floats(e[2]), _floats(g[2])), f"{g[0]} at {g[1]}: Foxglove {g[2]} != rosbags {e[2]}"
     return len(got)
 
 
 def _floats(v):
-    """Numbers as floats (JSON writes a float64 0.0 as 0), so values compare, not their spelling."""
+    """Numbers as floats (JSON writes a float64 0.0 as 0), so values compare, not their spelling; constants
+    left out (one decoder lists a type's byte constants with the fields: ROS 2 field names are lower case,
+    constants upper case)."""
     if isinstance(v, dict):
-        return {k: _floats(x) for k, x in v.items()}
+        return {k: _floats(x) for k, x in v.items() if k == k.lower()}
     if isinstance(v, list):
         return [_floats(x) for x in v]
     if isinstance(v, (int, float)) and not isinstance(v, bool):

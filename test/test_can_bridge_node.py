@@ -3,6 +3,7 @@
 This test is the adapter (gear_dynamics.io.slcan.SlcanAdapter) and the rig (frames from
 FrameEncoder); the bridge opens the pty with python-can's slcan interface as on a rig PC.
 """
+import contextlib
 import math
 import random
 import threading
@@ -257,11 +258,12 @@ def test_command_frames_rate_capped_clipped_disabled_and_released(tmp_path, ros_
     assert values[:-1] == sorted(values[:-1])             # the newest block each time, in order
 
 
-def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_node):
-    """interface: virtual on both sides (python-can's in-process bus), the nodes built in this process."""
+@contextlib.contextmanager
+def virtual_rig(ros_context, ros_node, **sim_params):
+    """Rig simulator and bridge on python-can's in-process virtual bus, built in this process:
+    yields (simulator, listener, executor, channel); closes both nodes after."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
-    from test_can_end_to_end import damping_block
 
     from gear_dynamics.nodes.can_bridge import CanBridge
     from gear_dynamics.nodes.rig_simulator import RigSimulator
@@ -270,19 +272,14 @@ def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_n
         return [Parameter(k, value=v) for k, v in kw.items()]
     channel = f"vcan_test_{time.monotonic_ns()}"
     sim = RigSimulator(context=ros_context, parameter_overrides=overrides(
-        interface="virtual", channel=channel, profile="constant", speed_rpm=2500.0, publish_measured=False))
+        interface="virtual", channel=channel, profile="constant", publish_measured=False, **sim_params))
     bridge = CanBridge(context=ros_context, parameter_overrides=overrides(interface="virtual", channel=channel))
     lis = Listener(ros_node, raw=False)
     ex = SingleThreadedExecutor(context=ros_context)
     for n in (sim, bridge, ros_node):
         ex.add_node(n)
     try:
-        assert spin_until(ex, lambda: len(lis.drive) > 20, 20)
-        assert all(m.motor_speed == pytest.approx(2500 * RPM, abs=1e-9) and m.source_id == channel
-                   for m in lis.drive)
-        lis.cmd_pub.publish(damping_block(-42.5, 0))
-        assert spin_until(ex, lambda: sim.latest_command is not None and sim.latest_command.value == -42.5, 10)
-        assert sim.latest_command.enabled and sim.commands_received >= 1
+        yield sim, lis, ex, channel
     finally:
         ex.shutdown()
         for n in (sim, bridge):
@@ -290,30 +287,27 @@ def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_n
             n.destroy_node()
 
 
+def test_simulator_and_bridge_on_a_virtual_bus_in_one_process(ros_context, ros_node):
+    """interface: virtual on both sides (python-can's in-process bus), the nodes built in this process."""
+    from test_can_end_to_end import damping_block
+    with virtual_rig(ros_context, ros_node, speed_rpm=2500.0) as (sim, lis, ex, channel):
+        assert spin_until(ex, lambda: len(lis.drive) > 20, 20)
+        assert all(m.motor_speed == pytest.approx(2500 * RPM, abs=1e-9) and m.source_id == channel
+                   for m in lis.drive)
+        lis.cmd_pub.publish(damping_block(-42.5, 0))
+        assert spin_until(ex, lambda: sim.latest_command is not None and sim.latest_command.value == -42.5, 10)
+        assert sim.latest_command.enabled and sim.commands_received >= 1
+
+
 @pytest.mark.parametrize("unit, expected_added", [("torque", 7.5), ("force", 0.0)])
 def test_a_torque_command_is_added_to_the_reported_brake_torque(ros_context, ros_node, unit, expected_added):
     """apply_command_torque: an enabled torque command over CAN adds to the brake torque the rig reports
     (a force command does not); the status frames keep flowing while commands arrive."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
     from test_can_end_to_end import damping_block
 
-    from gear_dynamics.nodes.can_bridge import CanBridge
-    from gear_dynamics.nodes.rig_simulator import RigSimulator
     from gear_dynamics_msgs.msg import DampingCommand
-
-    def overrides(**kw):
-        return [Parameter(k, value=v) for k, v in kw.items()]
-    channel = f"vcan_torque_{time.monotonic_ns()}"
-    sim = RigSimulator(context=ros_context, parameter_overrides=overrides(
-        interface="virtual", channel=channel, profile="constant", speed_rpm=1000.0, brake_torque=20.0,
-        apply_command_torque=True, publish_measured=False))
-    bridge = CanBridge(context=ros_context, parameter_overrides=overrides(interface="virtual", channel=channel))
-    lis = Listener(ros_node, raw=False)
-    ex = SingleThreadedExecutor(context=ros_context)
-    for n in (sim, bridge, ros_node):
-        ex.add_node(n)
-    try:
+    with virtual_rig(ros_context, ros_node, speed_rpm=1000.0, brake_torque=20.0,
+                     apply_command_torque=True) as (sim, lis, ex, _):
         assert spin_until(ex, lambda: len(lis.drive) > 10, 20)
         assert lis.drive[-1].brake_torque == pytest.approx(20.0, abs=0.05)
         block = damping_block(7.5, 0)
@@ -324,8 +318,3 @@ def test_a_torque_command_is_added_to_the_reported_brake_torque(ros_context, ros
         assert spin_until(ex, lambda: len(lis.drive) > n + 10, 10)
         assert lis.drive[-1].brake_torque == pytest.approx(20.0 + expected_added, abs=0.05)
         assert sim.frame_error is None
-    finally:
-        ex.shutdown()
-        for n in (sim, bridge):
-            n.close()
-            n.destroy_node()

@@ -3,8 +3,8 @@
 Decoding runs under node with ``@mcap/core`` + ``@foxglove/rosmsg`` +
 ``@foxglove/rosmsg2-serialization`` (bags) and ``@foxglove/ws-protocol``'s FoxgloveClient
 (live view), pinned by test/js/package-lock.json (test/foxglove_js.py). The values they
-decode are compared with rclpy's decode of the same bytes, and bags are also read by
-rosbags, whose CDR reader refuses a message with bytes past its end.
+decode are compared with rosbags' decode of the same bytes from the same stored schemas
+(rosbags' CDR reader also refuses a message with bytes past its end).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import foxglove_js
 import numpy as np
 from ros_processes import NodeProcess
 from test_bag_recorder import wait_matched
-from test_bag_support import TYPES, read_rosbags, sample_messages
+from test_bag_support import TYPES, sample_messages
 
 from gear_dynamics.nodes import live_view, topics
 
@@ -33,12 +33,12 @@ def mcap_files(bag: Path) -> list[Path]:
 
 
 def assert_foxglove_decodes_every_message(bag: Path, tmp_path: Path) -> Counter:
-    """Foxglove's libraries decode every message of the bag, equal to rclpy's decode; {topic: count}."""
+    """Foxglove's libraries decode every message of the bag, equal to rosbags' decode; {topic: count}."""
     files = mcap_files(bag)
     summary, records = foxglove_js.decode_bag(files, tmp_path / "foxglove.jsonl")
     assert summary["failed"] == 0, summary["errors"]
     assert summary["decoded"] == summary["messages"] > 0
-    assert foxglove_js.assert_same_as_python(records, files) == summary["messages"]
+    assert foxglove_js.assert_same_as_python(records, bag) == summary["messages"]
     return Counter(r["topic"] for r in records)
 
 
@@ -46,7 +46,6 @@ def test_sample_bag_decodes_in_foxglove_with_the_values_python_reads(tmp_path):
     bag = REPO / "bags" / "sample_run"
     counts = assert_foxglove_decodes_every_message(bag, tmp_path)
     assert sum(counts.values()) == 1808
-    assert Counter(r[0] for r in read_rosbags(bag)) == counts
 
 
 def test_an_old_bag_fails_in_foxglove_until_fix_schemas_rewrites_it(tmp_path):
@@ -113,7 +112,6 @@ def test_a_bag_the_recorder_writes_decodes_in_foxglove_and_rosbags(tmp_path, ros
     counts = assert_foxglove_decodes_every_message(bag, tmp_path)
     assert all(counts[t] == 12 for t in TYPES if t != topics.DIAGNOSTICS), counts
     assert counts[topics.DIAGNOSTICS] >= 12            # ours and the recorder's own
-    assert Counter(r[0] for r in read_rosbags(bag)) == counts
 
 
 # ------------------------------------------------------------------ the live view

@@ -172,12 +172,8 @@ def test_the_main_job_records_the_rig_and_its_model_versus_rig_check_passes(tmp_
     assert "all nodes stopped cleanly" in out and "verdict: PASS" in out, out
     assert (run / "report" / "summary.json").exists() and (run / "validation" / "report.md").exists()
     assert "PASS" in (run / "validation" / "report.md").read_text()
-    # the recorded bag opens with every message decoded by Foxglove's own libraries (the values rclpy
-    # reads) and by rosbags
-    from collections import Counter
-
-    from test_bag_support import read_rosbags
+    # the recorded bag opens with every message decoded by Foxglove's own libraries, to the values
+    # rosbags reads
     from test_interop_foxglove import assert_foxglove_decodes_every_message
     counts = assert_foxglove_decodes_every_message(run / "bag", tmp_path)
     assert sum(counts.values()) > 10_000 and counts["/rig/measured"] > 0
-    assert Counter(r[0] for r in read_rosbags(run / "bag")) == counts
