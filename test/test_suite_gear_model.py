@@ -112,6 +112,12 @@ def test_bad_input_is_rejected_then_stale_input_ramps_the_model_down(probe):
     try:
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
         _publish_profile(probe, [(200.0, 0.0)] * 150)          # 1.5 s at 200 rad/s
+        # and on until the node says OK: a rejection is published at once when it changes the level, so
+        # a WARN left from a start-up deadline miss (a loaded CI machine) would hide it behind "stale"
+        end = time.monotonic() + 20
+        while not ((d := probe.last_diag("gear_model")) and d[1] == OK) and time.monotonic() < end:
+            _publish_profile(probe, [(200.0, 0.0)] * 10)
+        assert probe.last_diag("gear_model")[1] == OK, probe.last_diag("gear_model")
         for bad in (math.nan, math.inf, -math.inf, 5000.0):    # NaN, inf, and out of range (> max_speed)
             probe.drive(bad)
             time.sleep(0.01)
