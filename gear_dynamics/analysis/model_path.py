@@ -90,15 +90,20 @@ def get_value(data: ModelData, path: str, source: str = "<model>") -> Any:
     return node
 
 
-def set_value(data: ModelData, path: str, value: object, source: str = "<model>") -> None:
-    """Set the existing leaf at ``path`` in place (a number may only replace a number)."""
+def _parent_of(data: ModelData, path: str, source: str) -> tuple[Any, Any, str]:
+    """The node holding the leaf or section at ``path``, the path's last part, and the path walked to it."""
     parts = parse_path(path, source)
     parent: Any = data
     done = ""
     for part in parts[:-1]:
         parent = _step(parent, part, path, done, source)
         done = _join(done, part)
-    last = parts[-1]
+    return parent, parts[-1], done
+
+
+def set_value(data: ModelData, path: str, value: object, source: str = "<model>") -> None:
+    """Set the existing leaf at ``path`` in place (a number may only replace a number)."""
+    parent, last, done = _parent_of(data, path, source)
     old = _step(parent, last, path, done, source)
     if isinstance(old, (dict, list)):
         raise ConfigError(source, path, value, "a path ending at a value, not a section")
@@ -114,19 +119,14 @@ def set_value(data: ModelData, path: str, value: object, source: str = "<model>"
 
 def set_section(data: ModelData, path: str, section: object, source: str = "<model>") -> None:
     """Replace the existing section (mapping or list) at ``path`` in place by ``section``."""
-    parts = parse_path(path, source)
-    parent: Any = data
-    done = ""
-    for part in parts[:-1]:
-        parent = _step(parent, part, path, done, source)
-        done = _join(done, part)
-    old = _step(parent, parts[-1], path, done, source)
+    parent, last, done = _parent_of(data, path, source)
+    old = _step(parent, last, path, done, source)
     if not isinstance(old, (dict, list)):
         raise ConfigError(source, path, old, "a path ending at a section, not a value")
-    if isinstance(parts[-1], tuple):
+    if isinstance(last, tuple):
         parent[parent.index(old)] = section
     else:
-        parent[parts[-1]] = section
+        parent[last] = section
 
 
 def model_data(name_or_path: str | Path) -> tuple[ModelData, str]:

@@ -110,30 +110,24 @@ def qos_profile(d: YamlMap) -> QoSProfile:
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-    def policy(enum: Any, key: str, default: str) -> Any:
+    def policy(enum: Any, key: str, default: str, other: str) -> Any:
+        """The stored policy if it is ``default`` or ``other`` (the two a player can offer), else ``default``."""
         v = d.get(key, default)
         try:
-            return enum(v) if isinstance(v, int) else enum[str(v).upper()]
+            p = enum(v) if isinstance(v, int) else enum[str(v).upper()]
         except (KeyError, ValueError):
-            return enum[default.upper()]
+            p = None
+        return p if p in (enum[default.upper()], enum[other.upper()]) else enum[default.upper()]
 
     def duration(key: str) -> Any:
         v = d.get(key) or {}
         ns = int(v.get("sec", 0)) * 1_000_000_000 + int(v.get("nsec", 0))
         return Duration(nanoseconds=0 if ns >= 9223372036854775807 else ns)
 
-    history = policy(HistoryPolicy, "history", "keep_last")
-    if history not in (HistoryPolicy.KEEP_LAST, HistoryPolicy.KEEP_ALL):
-        history = HistoryPolicy.KEEP_LAST
-    reliability = policy(ReliabilityPolicy, "reliability", "reliable")
-    if reliability not in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
-        reliability = ReliabilityPolicy.RELIABLE
-    durability = policy(DurabilityPolicy, "durability", "volatile")
-    if durability not in (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL):
-        durability = DurabilityPolicy.VOLATILE
-    liveliness = policy(LivelinessPolicy, "liveliness", "automatic")
-    if liveliness not in (LivelinessPolicy.AUTOMATIC, LivelinessPolicy.MANUAL_BY_TOPIC):
-        liveliness = LivelinessPolicy.AUTOMATIC
+    history = policy(HistoryPolicy, "history", "keep_last", "keep_all")
+    reliability = policy(ReliabilityPolicy, "reliability", "reliable", "best_effort")
+    durability = policy(DurabilityPolicy, "durability", "volatile", "transient_local")
+    liveliness = policy(LivelinessPolicy, "liveliness", "automatic", "manual_by_topic")
     return QoSProfile(history=history, depth=max(1, int(d.get("depth", 10) or 10)), reliability=reliability,
                       durability=durability, deadline=duration("deadline"), lifespan=duration("lifespan"),
                       liveliness=liveliness, liveliness_lease_duration=duration("liveliness_lease_duration"))
