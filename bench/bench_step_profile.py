@@ -46,6 +46,7 @@ VARIANTS = (
     ("backlash: always in contact", Variant(contact="none"), False),
     ("bearings left out", Variant(bearings=False), False),
     ("delay history: current value", Variant(history=False), False),
+    ("energy bookkeeping left out", Variant(energy=False), False),
     ("sampled every step (not every 16th)", MODEL, True),
 )
 

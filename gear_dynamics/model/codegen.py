@@ -91,6 +91,7 @@ class Variant:
     contact: str = "select"        # "select": branch-free backlash; "branch": if/elif/else; "none": always in contact
     bearings: bool = True          # False: bearing forces left out
     history: bool = True           # False: delayed feedback reads the current value, not the history
+    energy: bool = True            # False: the four power integrals left out (their states keep their start values)
 
 
 MODEL = Variant()
@@ -134,6 +135,8 @@ class _Code:
         self.bases: list[str] = []            # scalar + rotate: the step-start angle of each rotated table
 
     def __call__(self, stmt: str, comment: str | None = None) -> None:
+        if not self.variant.energy and stmt.startswith(("p_el ", "p_d ", "p_ext ", "p_te ")):
+            return
         text = "    " * self.depth + stmt
         self.lines.append(f"{text}   # {comment}" if comment else text)
 
@@ -594,7 +597,7 @@ def _emit_accelerations(c: _Code) -> None:
             c(f"{c.dy(i)} = {c.v(i)}", s.dofs[i])
             c(f"{c.dy(n + i)} = Q{i} * {minv}")
     for k, p in enumerate(("p_el", "p_d", "p_ext", "p_te")):
-        c(f"{c.dy(s.e_off + k)} = {p}")
+        c(f"{c.dy(s.e_off + k)} = {p if c.variant.energy else '0.0'}")
 
 
 def _emit_rhs_body(c: _Code) -> None:
@@ -809,7 +812,8 @@ def _scalar_rk4_source(c: _Code) -> list[str]:
               call(1, ", ".join(f"y_{i} + c1 * k0_{i}" for i in R), False),
               call(2, ", ".join(f"y_{i} + c2 * k1_{i}" for i in R), False),
               call(3, ", ".join(f"y_{i} + c3 * k2_{i}" for i in R), False)]
-    lines += [f"        y_{i} += dt / 6.0 * (k0_{i} + 2.0 * k1_{i} + 2.0 * k2_{i} + k3_{i})" for i in R]
+    lines += [f"        y_{i} += dt / 6.0 * (k0_{i} + 2.0 * k1_{i} + 2.0 * k2_{i} + k3_{i})" for i in R
+              if c.variant.energy or i < s.e_off]
     return lines + _scalar_state_check(s) + [f"    y[{i}] = y_{i}" for i in R] + \
         ["    return STATUS_OK, n_steps, n_samp, t0 + n_steps * dt"]
 
