@@ -115,10 +115,11 @@ def test_reference_models_dormand_prince(name):
 
 
 # -- randomised small models ---------------------------------------------------------------------------------
-def random_model(seed: int):
-    """A small dimensionless model whose structure is drawn from ``seed`` (see the module docstring)."""
-    rng = np.random.default_rng(seed)
-    bodies, dofs, thetas, trans = [], [], [], []
+# Each builder draws from the one generator ``rng``, in the order random_model calls them: a seed gives
+# the same model every time (and the same model as the single 122-line function these replaced).
+def _random_bodies(rng):
+    """1-3 bodies of 1-3 axes each: the bodies, every DOF's name, and the rotational DOFs' names."""
+    bodies, dofs, thetas = [], [], []
     for b in range(int(rng.integers(1, 4))):
         axes = sorted(rng.choice(["x", "y", "z", "theta"], size=int(rng.integers(1, 4)), replace=False).tolist())
         body = {"name": f"b{b}", "dofs": axes}
@@ -127,49 +128,58 @@ def random_model(seed: int):
         if "theta" in axes:
             body["inertia"] = float(rng.uniform(0.8, 2.0))
         bodies.append(body)
-        for a in axes:
-            dofs.append(f"b{b}.{a}")
-            (thetas if a == "theta" else trans).append(f"b{b}.{a}")
+        dofs += [f"b{b}.{a}" for a in axes]
+        thetas += [f"b{b}.{a}" for a in axes if a == "theta"]
+    return bodies, dofs, thetas
 
-    def series(max_order, mean):
-        harm = []
-        for o in sorted(set(rng.integers(1, max_order + 1, size=int(rng.integers(0, 3))).tolist())):
-            if rng.random() < 0.5:
-                harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3))})   # phase 0: no sin part
-            else:
-                harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3)),
-                             "phase_rad": float(rng.uniform(-3, 3))})
-        return {"mean": mean, "harmonics": harm}
 
-    meshes = []
-    for m in range(int(rng.integers(1, 3))):
-        mesh = {"name": f"m{m}", "type": "generic", "backlash_half": float(rng.choice([0.0, 0.05, 0.2])),
-                "damping": {"coefficient": float(rng.uniform(0.05, 0.3))},
-                "stiffness": series(3, float(rng.uniform(1.0, 3.0)))}
-        if thetas and rng.random() < 0.5:
-            mesh["phase"] = {"dof": str(rng.choice(thetas))}
-            mesh["teeth_pinion"] = int(rng.integers(1, 4))
-        else:
-            mesh["phase"] = {"frequency": float(rng.uniform(0.5, 2.0)), "offset_rad": float(rng.uniform(0, 1))}
+def _random_series(rng, max_order, mean):
+    """A Fourier series: 0-2 distinct orders up to ``max_order``, half of them with phase 0 (no sin part)."""
+    harm = []
+    for o in sorted(set(rng.integers(1, max_order + 1, size=int(rng.integers(0, 3))).tolist())):
         if rng.random() < 0.5:
-            te = series(2, 0.0)
-            if te["harmonics"]:
-                mesh["transmission_error"] = te
-        lines = []
-        for li in range(int(rng.integers(1, 3))):
-            terms = {}
-            for d in rng.choice(dofs, size=int(rng.integers(1, min(3, len(dofs)) + 1)), replace=False):
-                terms[str(d)] = (float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5)) if rng.random() < 0.6
-                                 else series(2, float(rng.uniform(0.5, 1.5))))
-            line = {"name": f"l{li}", "terms": terms}
-            if rng.random() < 0.3:
-                line["dte_form"] = "integral"
-            lines.append(line)
-        mesh["lines"] = lines
-        meshes.append(mesh)
+            harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3))})
+        else:
+            harm.append({"order": o, "amplitude": float(rng.uniform(0.05, 0.3)),
+                         "phase_rad": float(rng.uniform(-3, 3))})
+    return {"mean": mean, "harmonics": harm}
 
-    data = {"model": {"name": f"random{seed}", "units": "dimensionless", "runaway_limit": 1e6},
-            "bodies": bodies, "meshes": meshes}
+
+def _random_phase(rng, thetas):
+    """The mesh phase: angle-driven by a rotational DOF (1-3 teeth) half the time there is one, else timed."""
+    if thetas and rng.random() < 0.5:
+        return {"phase": {"dof": str(rng.choice(thetas))}, "teeth_pinion": int(rng.integers(1, 4))}
+    return {"phase": {"frequency": float(rng.uniform(0.5, 2.0)), "offset_rad": float(rng.uniform(0, 1))}}
+
+
+def _random_line(rng, index, dofs):
+    """A line over 1-3 DOFs, each coefficient a constant or a series; three in ten integral-DTE."""
+    terms = {}
+    for d in rng.choice(dofs, size=int(rng.integers(1, min(3, len(dofs)) + 1)), replace=False):
+        terms[str(d)] = (float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5)) if rng.random() < 0.6
+                         else _random_series(rng, 2, float(rng.uniform(0.5, 1.5))))
+    line = {"name": f"l{index}", "terms": terms}
+    if rng.random() < 0.3:
+        line["dte_form"] = "integral"
+    return line
+
+
+def _random_mesh(rng, index, dofs, thetas):
+    """A generic mesh: backlash (sometimes none), stiffness series, phase, a transmission error half the time."""
+    mesh = {"name": f"m{index}", "type": "generic", "backlash_half": float(rng.choice([0.0, 0.05, 0.2])),
+            "damping": {"coefficient": float(rng.uniform(0.05, 0.3))},
+            "stiffness": _random_series(rng, 3, float(rng.uniform(1.0, 3.0)))}
+    mesh.update(_random_phase(rng, thetas))
+    if rng.random() < 0.5:
+        te = _random_series(rng, 2, 0.0)
+        if te["harmonics"]:
+            mesh["transmission_error"] = te
+    mesh["lines"] = [_random_line(rng, li, dofs) for li in range(int(rng.integers(1, 3)))]
+    return mesh
+
+
+def _random_couplings(rng, dofs):
+    """0-2 rounds of a coupling between two DOFs (when there are two) and one to ground."""
     couplings = []
     for i in range(int(rng.integers(0, 3))):
         if len(dofs) >= 2:
@@ -178,63 +188,92 @@ def random_model(seed: int):
                               "stiffness": float(rng.uniform(0.5, 2)), "damping": float(rng.uniform(0, 0.2))})
         couplings.append({"name": f"g{i}", "dof": str(rng.choice(dofs)), "stiffness": float(rng.uniform(0.5, 2)),
                           "damping": float(rng.uniform(0.0, 0.2))})
-    data["couplings"] = couplings
-    bearings = []
-    for b in bodies:
-        if "y" in b["dofs"] and "z" in b["dofs"] and rng.random() < 0.8:
-            brg = {"name": f"brg_{b['name']}", "y": f"{b['name']}.y", "z": f"{b['name']}.z",
-                   "elements": int(rng.integers(3, 10)), "contact_stiffness": float(rng.uniform(5, 20)),
-                   "exponent": float(rng.choice([1.5, 10 / 9])), "radial_clearance": float(rng.uniform(0, 0.02)),
-                   "damping": 0.05, "cage": {"rate": float(rng.uniform(0, 1))}}
-            if "x" in b["dofs"] and rng.random() < 0.7:
-                brg["x"] = f"{b['name']}.x"
-                brg["contact_angle_deg"] = float(rng.uniform(5, 30))
-            if thetas and rng.random() < 0.8:
-                brg["cage"] = {"dof": str(rng.choice(thetas)), "ratio": 0.4, "rate": 0.1}
-            bearings.append(brg)
-    data["bearings"] = bearings
-    loads = []
-    for i in range(int(rng.integers(1, 5))):
-        kind = rng.integers(0, 4)
-        d = str(rng.choice(dofs))
-        if kind == 0:
-            loads.append({"name": f"f{i}", "dof": d, "type": "constant", "value": float(rng.uniform(-0.2, 0.2))})
-        elif kind == 1:
-            loads.append({"name": f"f{i}", "dof": d, "type": "harmonic",
-                          "mesh": str(rng.choice([m["name"] for m in meshes])),
-                          "order": int(rng.integers(1, 6)), "amplitude": float(rng.uniform(0.01, 0.2)),
-                          "phase_rad": float(rng.choice([0.0, rng.uniform(-3, 3)]))})
-        elif kind == 2:
-            loads.append({"name": f"f{i}", "dof": d, "type": "harmonic", "frequency": float(rng.uniform(0.3, 2)),
-                          "amplitude": float(rng.uniform(0.01, 0.2)), "phase_rad": float(rng.uniform(-3, 3))})
-        else:
-            loads.append({"name": f"f{i}", "dof": d, "type": "road_load", "C0": float(rng.uniform(0, 0.1)),
-                          "C1": float(rng.uniform(0, 0.1)), "speed_regularization": float(rng.choice([1e-3, 0.5]))})
-    data["loads"] = loads
-    drives = []
+    return couplings
+
+
+def _random_bearing(rng, body, thetas):
+    """A Hertzian bearing on a body with y and z (8 in 10), axial when it has x (7 in 10), its cage on a
+    rotational DOF (8 in 10) or at a fixed rate; None for no bearing."""
+    name, axes = body["name"], body["dofs"]
+    if not ("y" in axes and "z" in axes and rng.random() < 0.8):
+        return None
+    brg = {"name": f"brg_{name}", "y": f"{name}.y", "z": f"{name}.z",
+           "elements": int(rng.integers(3, 10)), "contact_stiffness": float(rng.uniform(5, 20)),
+           "exponent": float(rng.choice([1.5, 10 / 9])), "radial_clearance": float(rng.uniform(0, 0.02)),
+           "damping": 0.05, "cage": {"rate": float(rng.uniform(0, 1))}}
+    if "x" in axes and rng.random() < 0.7:
+        brg["x"] = f"{name}.x"
+        brg["contact_angle_deg"] = float(rng.uniform(5, 30))
+    if thetas and rng.random() < 0.8:
+        brg["cage"] = {"dof": str(rng.choice(thetas)), "ratio": 0.4, "rate": 0.1}
+    return brg
+
+
+def _random_load(rng, index, dofs, meshes):
+    """One load on a random DOF, of a random kind: constant, mesh-order harmonic, timed harmonic, road load."""
+    kind = rng.integers(0, 4)
+    load = {"name": f"f{index}", "dof": str(rng.choice(dofs))}
+    if kind == 0:
+        return load | {"type": "constant", "value": float(rng.uniform(-0.2, 0.2))}
+    if kind == 1:
+        return load | {"type": "harmonic", "mesh": str(rng.choice([m["name"] for m in meshes])),
+                       "order": int(rng.integers(1, 6)), "amplitude": float(rng.uniform(0.01, 0.2)),
+                       "phase_rad": float(rng.choice([0.0, rng.uniform(-3, 3)]))}
+    if kind == 2:
+        return load | {"type": "harmonic", "frequency": float(rng.uniform(0.3, 2)),
+                       "amplitude": float(rng.uniform(0.01, 0.2)), "phase_rad": float(rng.uniform(-3, 3))}
+    return load | {"type": "road_load", "C0": float(rng.uniform(0, 0.1)), "C1": float(rng.uniform(0, 0.1)),
+                   "speed_regularization": float(rng.choice([1e-3, 0.5]))}
+
+
+def _random_drives(rng, thetas):
+    """A torque or speed drive on the first rotational DOF, 7 in 10 times there is one."""
     if thetas and rng.random() < 0.7:
-        drives.append({"name": "motor", "dof": thetas[0], "mode": str(rng.choice(["torque", "speed"])),
-                       "value": float(rng.uniform(0.1, 1.0))})
-    data["drives"] = drives
-    fbs = []
-    if rng.random() < 0.6:
-        fb = {"name": "fb", "displacement_gain": float(rng.uniform(-0.5, 0.5)),
-              "velocity_gain": float(rng.uniform(-0.5, 0.5)), "displacement_delay": 0.05, "velocity_delay": 0.03}
-        if rng.random() < 0.5:
-            fb["mesh"] = meshes[0]["name"]
-        else:
-            fb["dof"] = str(rng.choice(dofs))
-        if rng.random() < 0.5:
-            fb["limit"] = 0.01   # small: the clamp acts, both signs
-        fbs.append(fb)
-    data["feedback"] = fbs
-    data["initial_conditions"] = {d: {"position": float(rng.uniform(-0.1, 0.1)),
-                                      "velocity": float(rng.uniform(-0.2, 0.2))} for d in dofs}
+        return [{"name": "motor", "dof": thetas[0], "mode": str(rng.choice(["torque", "speed"])),
+                 "value": float(rng.uniform(0.1, 1.0))}]
+    return []
+
+
+def _random_feedback(rng, meshes, dofs):
+    """Delayed feedback (6 in 10) from the first mesh or from a DOF, half the time with a small limit."""
+    if rng.random() >= 0.6:
+        return []
+    fb = {"name": "fb", "displacement_gain": float(rng.uniform(-0.5, 0.5)),
+          "velocity_gain": float(rng.uniform(-0.5, 0.5)), "displacement_delay": 0.05, "velocity_delay": 0.03}
+    if rng.random() < 0.5:
+        fb["mesh"] = meshes[0]["name"]
+    else:
+        fb["dof"] = str(rng.choice(dofs))
+    if rng.random() < 0.5:
+        fb["limit"] = 0.01   # small: the clamp acts, both signs
+    return [fb]
+
+
+def _random_actuators(rng, meshes, dofs):
+    """An actuator on the last mesh's first line and one on a DOF, each half the time."""
     actuators = []
     if rng.random() < 0.5:
         actuators.append(Actuator("push_line", mesh=meshes[-1]["name"], line=0))
     if rng.random() < 0.5:
         actuators.append(Actuator("push_dof", dof=str(rng.choice(dofs))))
+    return actuators
+
+
+def random_model(seed: int):
+    """A small dimensionless model whose structure is drawn from ``seed`` (see the module docstring), and
+    the generator, for the test's further draws."""
+    rng = np.random.default_rng(seed)
+    bodies, dofs, thetas = _random_bodies(rng)
+    meshes = [_random_mesh(rng, m, dofs, thetas) for m in range(int(rng.integers(1, 3)))]
+    data = {"model": {"name": f"random{seed}", "units": "dimensionless", "runaway_limit": 1e6},
+            "bodies": bodies, "meshes": meshes, "couplings": _random_couplings(rng, dofs)}
+    data["bearings"] = [b for b in (_random_bearing(rng, body, thetas) for body in bodies) if b is not None]
+    data["loads"] = [_random_load(rng, i, dofs, meshes) for i in range(int(rng.integers(1, 5)))]
+    data["drives"] = _random_drives(rng, thetas)
+    data["feedback"] = _random_feedback(rng, meshes, dofs)
+    data["initial_conditions"] = {d: {"position": float(rng.uniform(-0.1, 0.1)),
+                                      "velocity": float(rng.uniform(-0.2, 0.2))} for d in dofs}
+    actuators = _random_actuators(rng, meshes, dofs)
     model = compile_model(parse_model(data, f"<random model {seed}>"), actuators=actuators)
     return model, rng
 
