@@ -10,6 +10,7 @@ message classes, and compared with what was published.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import re
 import struct
@@ -18,7 +19,7 @@ import time
 import numpy as np
 import pytest
 from ros_processes import NodeProcess
-from waiting import Deadline, wait_until
+from waiting import Deadline, wait_until, wait_until_async
 
 from gear_dynamics import topics
 from gear_dynamics.nodes import live_view
@@ -132,6 +133,7 @@ class Client:
         self.decoders: dict[str, object] = {}
         self.server_info = None
         self.retry: list[int] = []                # channel ids the server did not know yet when we subscribed
+        self.last_report: dict | None = None      # live_view's diagnostics values, last read (live_view_report)
 
     @classmethod
     async def connect(cls, port: int, receive_buffer: int | None = None):
@@ -186,6 +188,20 @@ class Client:
                 await asyncio.sleep(0.05)
                 await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
+    async def recv_until(self, condition) -> bool:
+        """Read one frame (or wait 0.2 s for one); whether ``condition()`` holds after it."""
+        await self.recv(0.2)
+        return condition()
+
+    async def live_view_report(self, condition):
+        """Read one frame (or wait 0.2 s); live_view's diagnostics values if it was those and they meet
+        ``condition``, else None. The last values seen are kept in ``last_report``."""
+        r = await self.recv(0.2)
+        if not (r and r[0] == topics.DIAGNOSTICS):
+            return None
+        _, self.last_report = live_view_status(self.decode(r[0], r[2]))
+        return self.last_report if self.last_report and condition(self.last_report) else None
+
     async def wait_channels(self, wanted, timeout: float = 30.0):
         deadline = Deadline(timeout, f"channels {sorted(wanted)}")
         while not set(wanted) <= set(self.channels):
@@ -214,62 +230,82 @@ def live_view_status(diag_msg):
 
 # ------------------------------------------------------------------ end to end
 
-def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
+class SuitePublisher:
+    """Publishes a distinct state block and analysis per call, keeping what it sent by index / count."""
+
+    def __init__(self, ros_node, rng):
+        from gear_dynamics_msgs.msg import MeshAnalysis, MeshStateBlock
+        self.pub_state = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
+        self.pub_analysis = ros_node.create_publisher(MeshAnalysis, topics.ANALYSIS, topics.qos())
+        self.rng, self.k = rng, 0
+        self.state, self.analysis = {}, {}        # first_sample_index -> block, sample_count -> analysis
+
+    def publish_next(self):
+        s, a = state_block(self.k, 400, self.rng), analysis(self.k, self.rng)
+        self.state[s.first_sample_index], self.analysis[a.sample_count] = s, a
+        self.pub_state.publish(s)
+        self.pub_analysis.publish(a)
+        self.k += 1
+
+
+SUITE_TYPES = {topics.STATE: "gear_dynamics_msgs/msg/MeshStateBlock",
+               topics.ANALYSIS: "gear_dynamics_msgs/msg/MeshAnalysis",
+               topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
+
+
+def advertised_schemas(c: Client) -> dict[str, str]:
+    """Each suite channel is advertised as CDR with the ros2msg schema the recorder writes into MCAP."""
     from gear_dynamics.io.ros_schema import message_definition
-    from gear_dynamics_msgs.msg import MeshAnalysis, MeshStateBlock
-    rng = np.random.default_rng(11)
-    pub_state = ros_node.create_publisher(MeshStateBlock, topics.STATE, topics.state_qos())
-    pub_analysis = ros_node.create_publisher(MeshAnalysis, topics.ANALYSIS, topics.qos())
-    published_state, published_analysis, schemas = {}, {}, {}
+    schemas = {}
+    for t, typ in SUITE_TYPES.items():
+        ch = c.channels[t]
+        assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", typ)
+        assert ch["schema"] == message_definition(typ)
+        schemas[t] = ch["schema"]
+    return schemas
 
-    async def session(port):
-        c = await Client.connect(port)
-        try:
-            await c.wait_channels([topics.STATE, topics.ANALYSIS, topics.DIAGNOSTICS])
-            assert c.server_info["op"] == "serverInfo"
-            for t, typ in ((topics.STATE, "gear_dynamics_msgs/msg/MeshStateBlock"),
-                           (topics.ANALYSIS, "gear_dynamics_msgs/msg/MeshAnalysis"),
-                           (topics.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray")):
-                ch = c.channels[t]
-                assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", typ)
-                assert ch["schema"] == message_definition(typ)      # what the recorder writes into MCAP
-                schemas[t] = ch["schema"]
-            assert "/parameter_events" not in c.channels            # excluded by default
-            await c.subscribe([topics.STATE, topics.ANALYSIS, topics.DIAGNOSTICS])
-            got = {topics.STATE: [], topics.ANALYSIS: [], topics.DIAGNOSTICS: []}
-            k, end, next_pub, forwarding = 0, time.monotonic() + 40.0, 0.0, False
-            while time.monotonic() < end:
-                if time.monotonic() >= next_pub:        # 20 Hz, each message distinct
-                    s, a = state_block(k, 400, rng), analysis(k, rng)
-                    published_state[s.first_sample_index], published_analysis[a.sample_count] = s, a
-                    pub_state.publish(s)
-                    pub_analysis.publish(a)
-                    k, next_pub = k + 1, time.monotonic() + 0.05
-                r = await c.recv(0.02)
-                if r is None:
-                    continue
-                topic, log_time, payload = r
-                got[topic].append((log_time, c.decode(topic, payload), payload))
-                if topic == topics.DIAGNOSTICS:
-                    _, values = live_view_status(got[topic][-1][1])
-                    forwarding = forwarding or bool(values and int(values["messages_forwarded"]) > 0)
-                if len(got[topics.STATE]) >= 8 and len(got[topics.ANALYSIS]) >= 8 and forwarding:
-                    return got
-            raise AssertionError(f"received {[(t, len(v)) for t, v in got.items()]} in 40 s")
-        finally:
-            await c.ws.close()
 
-    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2}) as lv:
-        lv.wait_ready()
-        try:
-            got = asyncio.run(session(served_port(lv)))
-        except Exception as err:
-            raise AssertionError(f"live_view log:\n{lv.log()}") from err
+async def receive_while_publishing(c: Client, suite: SuitePublisher, seconds: float = 40.0) -> dict:
+    """Publish at 20 Hz while reading, until 8 state blocks, 8 analyses and a live_view report of
+    messages forwarded are in: topic -> [(log time ns, decoded, payload)]."""
+    got = {t: [] for t in SUITE_TYPES}
+    deadline = Deadline(seconds, "8 state blocks, 8 analyses and a report of messages forwarded")
+    next_pub, forwarding = 0.0, False
+    while not (len(got[topics.STATE]) >= 8 and len(got[topics.ANALYSIS]) >= 8 and forwarding):
+        deadline.check(lambda: f"received {[(t, len(v)) for t, v in got.items()]}")
+        if time.monotonic() >= next_pub:
+            suite.publish_next()
+            next_pub = time.monotonic() + 0.05
+        r = await c.recv(0.02)
+        if r is None:
+            continue
+        topic, log_time, payload = r
+        got[topic].append((log_time, c.decode(topic, payload), payload))
+        if topic == topics.DIAGNOSTICS:
+            _, values = live_view_status(got[topic][-1][1])
+            forwarding = forwarding or bool(values and int(values["messages_forwarded"]) > 0)
+    return got
 
-    # a second, independent decoder (rosbags) from the same advertised schema text agrees
+
+async def decoding_session(port: int, suite: SuitePublisher):
+    """Connect, check the advertised channels, subscribe to the suite's: (schemas, what was received)."""
+    c = await Client.connect(port)
+    try:
+        await c.wait_channels(list(SUITE_TYPES))
+        assert c.server_info["op"] == "serverInfo"
+        schemas = advertised_schemas(c)
+        assert "/parameter_events" not in c.channels            # excluded by default
+        await c.subscribe(list(SUITE_TYPES))
+        return schemas, await receive_while_publishing(c, suite)
+    finally:
+        await c.ws.close()
+
+
+def assert_rosbags_decodes_the_same(schemas, got):
+    """A second, independent decoder (rosbags) from the same advertised schema text agrees."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    for topic, typ, field in ((topics.STATE, "gear_dynamics_msgs/msg/MeshStateBlock", "mesh_force"),
-                              (topics.ANALYSIS, "gear_dynamics_msgs/msg/MeshAnalysis", "dominant_amplitudes")):
+    for topic, field in ((topics.STATE, "mesh_force"), (topics.ANALYSIS, "dominant_amplitudes")):
+        typ = SUITE_TYPES[topic]
         store = get_typestore(Stores.EMPTY)
         store.register(get_types_from_msg(schemas[topic], typ))
         for _, d, payload in got[topic]:
@@ -277,9 +313,11 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
             np.testing.assert_array_equal(np.asarray(getattr(other, field)), np.asarray(getattr(d, field)))
             assert other.mesh_name == d.mesh_name and other.header.stamp.sec == d.header.stamp.sec
 
+
+def assert_states_as_published(received, published):
     fields = ("dte", "dte_rate", "mesh_force", "pinion_speed", "gear_speed", "mesh_phase")
-    for log_time, d, _ in got[topics.STATE]:
-        sent = published_state[d.first_sample_index]
+    for log_time, d, _ in received:
+        sent = published[d.first_sample_index]
         assert abs(log_time / 1e9 - time.time()) < 120            # stamped with the receive (wall) time
         assert (d.header.stamp.sec, d.header.stamp.nanosec) == (sent.header.stamp.sec, 250_000_000)
         assert (d.model_name, d.mesh_name, d.sample_period, d.source) == ("gear_pair", "mesh", 1e-4, 3)
@@ -287,12 +325,29 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
             np.testing.assert_array_equal(np.asarray(getattr(d, f)), np.asarray(getattr(sent, f)), err_msg=f)
         np.testing.assert_array_equal(np.asarray(d.contact_state, dtype=np.int8),
                                       np.asarray(sent.contact_state, dtype=np.int8))
-    for _, d, _ in got[topics.ANALYSIS]:
-        sent = published_analysis[d.sample_count]
+
+
+def assert_analyses_as_published(received, published):
+    from gear_dynamics_msgs.msg import MeshAnalysis
+    for _, d, _ in received:
+        sent = published[d.sample_count]
         assert d.verdict_reason == sent.verdict_reason and d.dte_rms == sent.dte_rms
         assert list(d.dominant_amplitudes) == list(sent.dominant_amplitudes)
         assert list(d.dominant_orders) == [26.0, 52.0]
         assert (d.contact_regime, d.verdict) == (MeshAnalysis.REGIME_SINGLE_SIDED, MeshAnalysis.VERDICT_STABLE)
+
+
+def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
+    suite = SuitePublisher(ros_node, np.random.default_rng(11))
+    with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2}) as lv:
+        lv.wait_ready()
+        try:
+            schemas, got = asyncio.run(decoding_session(served_port(lv), suite))
+        except Exception as err:
+            raise AssertionError(f"live_view log:\n{lv.log()}") from err
+    assert_rosbags_decodes_the_same(schemas, got)
+    assert_states_as_published(got[topics.STATE], suite.state)
+    assert_analyses_as_published(got[topics.ANALYSIS], suite.analysis)
     # the node's own diagnostics, read through the live view itself
     statuses = [live_view_status(d) for _, d, _ in got[topics.DIAGNOSTICS]]
     st, values = [s for s in statuses if s[1] and int(s[1]["messages_forwarded"]) > 0][-1]
@@ -301,65 +356,79 @@ def test_client_decodes_state_and_analysis_from_advertised_schema(ros_node):
     assert values["outbox_overflow_reports"] == "0" and values["clients_behind"] == ""
 
 
+APPEARS, BEST_EFFORT = "/live_view_test/appears", "/live_view_test/best_effort"
+
+
+async def a_topic_comes_and_goes(c: Client, ros_node):
+    """Advertised when its publisher appears (std_msgs/String's schema), unadvertised when it goes."""
+    from std_msgs.msg import String
+    assert APPEARS not in c.channels
+    pub = ros_node.create_publisher(String, APPEARS, 10)
+    await c.wait_channels([APPEARS])
+    ch = c.channels[APPEARS]
+    assert ch["schemaName"] == "std_msgs/msg/String" and ch["schema"].rstrip().endswith("\nstring data")
+    ros_node.destroy_publisher(pub)
+    await wait_until_async(lambda: c.recv_until(lambda: ch["id"] in c.unadvertised), 30.0,
+                           "the channel unadvertised after its publisher left")
+    assert APPEARS not in c.channels
+
+
+async def publish_and_receive(c: Client, pub, sample):
+    """Publish the next String sample, read one frame: the frame if it came on the best-effort topic."""
+    from std_msgs.msg import String
+    pub.publish(String(data=f"sample {next(sample)}"))
+    r = await c.recv(0.1)
+    return r if r and r[0] == BEST_EFFORT else None
+
+
+async def a_best_effort_publisher_is_forwarded(c: Client, ros_node):
+    from rclpy.qos import qos_profile_sensor_data
+    from std_msgs.msg import String
+    be = ros_node.create_publisher(String, BEST_EFFORT, qos_profile_sensor_data)
+    await c.wait_channels([BEST_EFFORT])
+    await c.subscribe([BEST_EFFORT])
+    sample = itertools.count()
+    r = await wait_until_async(lambda: publish_and_receive(c, be, sample), 30.0,
+                               "a message forwarded from a best-effort publisher")
+    assert c.decode(r[0], r[2]).data.startswith("sample ")
+
+
+async def a_leaving_client_takes_its_subscription(c: Client, port: int):
+    """A second client watches the diagnostics; when the first leaves, its ROS subscription goes too."""
+    observer = await Client.connect(port)
+    try:
+        await observer.wait_channels([topics.DIAGNOSTICS])
+        await observer.subscribe([topics.DIAGNOSTICS])
+        await c.ws.close()
+        values = await wait_until_async(
+            lambda: observer.live_view_report(lambda v: v["clients"] == "1" and v["ros_subscriptions"] == "1"),
+            30.0, "one client and one ROS subscription after the client left",
+            detail=lambda: f"live_view reports {observer.last_report}")
+        assert values["subscribing_clients"] == "1"
+    finally:
+        await observer.ws.close()
+
+
+async def graph_session(port: int, ros_node):
+    c = await Client.connect(port)
+    try:
+        await c.wait_channels([topics.DIAGNOSTICS])
+        await a_topic_comes_and_goes(c, ros_node)
+        await a_best_effort_publisher_is_forwarded(c, ros_node)
+        await a_leaving_client_takes_its_subscription(c, port)
+    finally:
+        await c.ws.close()
+
+
 def test_channels_follow_the_graph(ros_node):
     """A topic that appears is advertised; when its last publisher goes it is unadvertised. A BEST_EFFORT
     publisher (sensor-data style, which a RELIABLE reader would not match) is still forwarded. A client that
     leaves takes its ROS subscriptions with it."""
-    from rclpy.qos import qos_profile_sensor_data
-    from std_msgs.msg import String
-
-    async def session(port):
-        c = await Client.connect(port)
-        try:
-            await c.wait_channels([topics.DIAGNOSTICS])
-            assert "/live_view_test/appears" not in c.channels
-            pub = ros_node.create_publisher(String, "/live_view_test/appears", 10)
-            await c.wait_channels(["/live_view_test/appears"])
-            ch = c.channels["/live_view_test/appears"]
-            assert ch["schemaName"] == "std_msgs/msg/String" and ch["schema"].rstrip().endswith("\nstring data")
-            ros_node.destroy_publisher(pub)
-            end = time.monotonic() + 30.0
-            while ch["id"] not in c.unadvertised:
-                assert time.monotonic() < end, "channel not unadvertised after its publisher left"
-                await c.recv(0.2)
-            assert "/live_view_test/appears" not in c.channels
-
-            be = ros_node.create_publisher(String, "/live_view_test/best_effort", qos_profile_sensor_data)
-            await c.wait_channels(["/live_view_test/best_effort"])
-            await c.subscribe(["/live_view_test/best_effort"])
-            end, k = time.monotonic() + 30.0, 0
-            while True:
-                assert time.monotonic() < end, "nothing forwarded from a best-effort publisher"
-                be.publish(String(data=f"sample {k}"))
-                k += 1
-                r = await c.recv(0.1)
-                if r and r[0] == "/live_view_test/best_effort":
-                    assert c.decode(r[0], r[2]).data.startswith("sample ")
-                    break
-
-            # a second client watches the diagnostics; when the first leaves, its ROS subscription goes too
-            observer = await Client.connect(port)
-            try:
-                await observer.wait_channels([topics.DIAGNOSTICS])
-                await observer.subscribe([topics.DIAGNOSTICS])
-                await c.ws.close()
-                end, values = time.monotonic() + 30.0, None
-                while not (values and values["clients"] == "1" and values["ros_subscriptions"] == "1"):
-                    assert time.monotonic() < end, f"after the client left, live_view reports {values}"
-                    r = await observer.recv(0.2)
-                    if r and r[0] == topics.DIAGNOSTICS:
-                        _, values = live_view_status(observer.decode(r[0], r[2]))
-                assert values["subscribing_clients"] == "1"
-            finally:
-                await observer.ws.close()
-        finally:
-            await c.ws.close()
-
     with NodeProcess("live_view", params={"port": 0, "discovery_period": 0.2,
                                           "topics": ["/live_view_test/*", "/diagnostics"]}) as lv:
         lv.wait_ready()
         try:
-            asyncio.run(session(served_port(lv)))
+            asyncio.run(graph_session(served_port(lv), ros_node))
         except AssertionError as err:
             raise AssertionError(f"{err}\nlive_view log:\n{lv.log()}") from err
         assert lv.stop() == 0, lv.log()        # SIGINT: server stopped, clean exit

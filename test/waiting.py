@@ -6,6 +6,7 @@ loops and sleeps that hope something has happened.
     while not got():
         deadline.check()                                       # AssertionError naming what was awaited
         ...
+    await wait_until_async(client_poll, 30, "an advertised channel")   # the same, in asyncio code
 
 Timeouts are generous (the machine is shared); a wait returns as soon as the condition holds, so a
 generous timeout costs nothing when things work.
@@ -13,7 +14,7 @@ generous timeout costs nothing when things work.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 
@@ -51,6 +52,34 @@ def wait_until(predicate: Callable[[], Any], timeout: float, what: str = "condit
             return got
         deadline.check(detail)
         time.sleep(min(poll, deadline.left()) or poll)
+
+
+def wait_settled(count: Callable[[], int], quiet: float, timeout: float, what: str = "arrivals") -> int:
+    """Wait until ``count()`` (of messages received, say) has not changed for ``quiet`` s, and return it:
+    for the end of a stream whose length is not known in advance. The quiet time itself must pass (it is
+    the condition); an AssertionError naming ``what`` if the count still grows after ``timeout`` s."""
+    deadline = Deadline(timeout, f"{what} to stop (none for {quiet:g} s)")
+    last, since = count(), time.monotonic()
+    while time.monotonic() - since < quiet:
+        deadline.check(f"still growing at {last}")
+        time.sleep(min(0.05, quiet))
+        now = count()
+        if now != last:
+            last, since = now, time.monotonic()
+    return last
+
+
+async def wait_until_async(poll: Callable[[], Awaitable[Any]], timeout: float, what: str = "condition",
+                           detail: str | Callable[[], str] = "") -> Any:
+    """wait_until for asyncio code: await ``poll()`` (which itself waits briefly, as a receive with a
+    short timeout) until it returns something true, and return that; an AssertionError naming ``what``
+    (and ``detail``) once ``timeout`` s have passed."""
+    deadline = Deadline(timeout, what)
+    while True:
+        got = await poll()
+        if got:
+            return got
+        deadline.check(detail)
 
 
 # Our side of DDS discovery can finish before the node's: a message published in between is lost (the
