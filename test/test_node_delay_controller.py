@@ -119,80 +119,108 @@ def rig(ros_node, ros_executor):
     return Rig(ros_node, ros_executor)
 
 
+def publish_blocks(rig, first_block, x, r, blocks):
+    """Publish blocks ``blocks`` (numbers, of N samples) of the signal (x, r), block 0 at ``first_block``."""
+    for b in blocks:
+        rig.publish((first_block + b) * N, x[b * N:(b + 1) * N], r[b * N:(b + 1) * N])
+
+
+def check_off_then_the_law(rig, x, r):
+    """Off at start: zero commands, one per state block; enabled, every command is the law on the same samples."""
+    publish_blocks(rig, 0, x, r, range(3))
+    rig.wait(lambda: len(rig.commands) >= 3, what="3 commands while disabled")
+    assert all(not c.enabled and not any(c.command) for c in rig.commands[:3])
+    assert [c.first_sample_index for c in rig.commands[:3]] == [0, N, 2 * N]
+    res = rig.enable("delay_controller")
+    assert res.success, res.message
+    publish_blocks(rig, 0, x, r, range(3, 12))
+    rig.wait(lambda: len(rig.commands) >= 12, what="12 commands")
+    cmds = rig.commands[:12]
+    assert [c.first_sample_index for c in cmds] == [b * N for b in range(12)]
+    on = cmds[3:]
+    assert all(c.enabled and c.mesh_name == "first" and c.sample_period == H for c in on)
+    assert all(c.header.stamp.sec * 10**9 + c.header.stamp.nanosec == 10**9 + round(c.first_sample_index * H * 1e9)
+               for c in on)
+    got = np.concatenate([np.asarray(c.command) for c in on])
+    want = law(x, r)[3 * N:]
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    np.testing.assert_allclose(np.concatenate([np.asarray(c.displacement_term) for c in on]),
+                               G_D * x[np.arange(3 * N, 12 * N) - N_D], rtol=1e-12)
+    assert on[0].displacement_delay == pytest.approx(N_D * H, abs=1e-15)
+    assert on[0].velocity_delay == pytest.approx(N_V * H, abs=1e-15)
+
+
+def check_an_impulse_comes_back_n_d_samples_later(rig, level):
+    """Blocks 12-13: the DTE held at ``level`` with an impulse at sample 40 of block 12."""
+    imp_x, imp_r = np.full(2 * N, level), np.zeros(2 * N)
+    imp_x[40] += 1e-5
+    base = len(rig.commands)
+    publish_blocks(rig, 12, imp_x, imp_r, range(2))
+    rig.wait(lambda: len(rig.commands) >= base + 2, what="impulse commands")
+    d = np.concatenate([np.asarray(c.displacement_term) for c in rig.commands[base:base + 2]])
+    step = np.flatnonzero(np.abs(np.diff(d)) > 0.5 * G_D * 1e-5)
+    assert step.tolist() == [40 + N_D - 1, 40 + N_D]        # up at 40 + N_D, down at 41 + N_D
+
+
+def check_diagnostics_while_enabled(rig):
+    """OK while the blocks flowed (the input may be stale by now: it went quiet), with the delays realised."""
+    rig.wait(lambda: any(v.get("enabled") == "True" and v.get("blocks") not in (None, "0") and lvl == OK
+                         for lvl, _, v in rig.status.get("delay_controller", [])), what="OK, enabled")
+    lvl, msg, values = [st for st in rig.status["delay_controller"] if st[2].get("enabled") == "True"][-1]
+    assert float(values["effective_velocity_delay_s"]) == pytest.approx(N_V * H + 0.06, rel=1e-6)
+    assert float(values["effective_displacement_delay_s"]) == pytest.approx(N_D * H + 0.06, rel=1e-6)
+    assert float(values["displacement_delay_rounding_s"]) == pytest.approx(-0.3 * H, rel=1e-4)
+    assert values["predicted_stable"] == "True" and float(values["transport_max_s"]) > 0
+
+
+def check_stale_input(rig, next_index):
+    """Stale input: WARN and one zero block continuing the index."""
+    rig.wait(lambda: any(st[0] == WARN and "stale" in st[1] for st in rig.status["delay_controller"]),
+             timeout=10, what="WARN on stale input")
+    rig.wait(lambda: any(c.first_sample_index == next_index and not c.enabled for c in rig.commands),
+             timeout=5, what="the zero block")
+    zero = [c for c in rig.commands if c.first_sample_index == next_index][0]
+    assert not any(zero.command) and len(zero.command) == N
+
+
+def publish_then_ok_since(rig, blocks, x, r, first_block, n_diag):
+    """Publish the next of ``blocks`` (if any are left); whether the controller reported OK since ``n_diag``."""
+    b = next(blocks, None)
+    if b is not None:
+        publish_blocks(rig, first_block, x, r, [b])
+    with rig.lock:
+        return rig.level_seen("delay_controller", OK, n_diag)
+
+
+def check_nan_then_recovery(rig, next_index):
+    """A NaN sample: zero commands, ERROR; then good blocks (up to 30, one per 50 ms poll): OK again."""
+    bad_x, bad_r = signal(N, seed=5)
+    bad_x[17] = np.nan
+    n_diag = len(rig.status["delay_controller"])
+    base = len(rig.commands)
+    rig.publish(next_index, bad_x, bad_r)
+    rig.wait(lambda: len(rig.commands) > base, what="the NaN block's command")
+    nan_cmd = rig.commands[base]
+    assert not nan_cmd.enabled and not any(nan_cmd.command)
+    rig.wait(lambda: rig.level_seen("delay_controller", ERROR, n_diag), timeout=5, what="ERROR on NaN")
+    good_x, good_r = signal(30 * N, seed=9)
+    n_diag = len(rig.status["delay_controller"])
+    blocks = iter(range(30))
+    wait_until(lambda: publish_then_ok_since(rig, blocks, good_x, good_r, next_index // N + 1, n_diag),
+               30 * 0.05 + 5, "OK after recovery", poll=0.05)
+
+
 def test_commands_follow_the_law_sample_exact_and_diagnostics_follow_conditions(rig):
     with NodeProcess("delay_controller", params=BASE) as ctl:
         ctl.wait_ready(90)
         wait_matched(lambda: rig.pub.get_subscription_count() > 0 and rig.cmd_sub.get_publisher_count() > 0, 20,
                      "the controller's subscription and its command publisher")
         x, r = signal(12 * N)
-        # off at start: zeros, one block per state block
-        for b in range(3):
-            rig.publish(b * N, x[b * N:(b + 1) * N], r[b * N:(b + 1) * N])
-        rig.wait(lambda: len(rig.commands) >= 3, what="3 commands while disabled")
-        assert all(not c.enabled and not any(c.command) for c in rig.commands[:3])
-        assert [c.first_sample_index for c in rig.commands[:3]] == [0, N, 2 * N]
-        res = rig.enable("delay_controller")
-        assert res.success, res.message
-        for b in range(3, 12):
-            rig.publish(b * N, x[b * N:(b + 1) * N], r[b * N:(b + 1) * N])
-        rig.wait(lambda: len(rig.commands) >= 12, what="12 commands")
-        cmds = rig.commands[:12]
-        assert [c.first_sample_index for c in cmds] == [b * N for b in range(12)]
-        on = cmds[3:]
-        assert all(c.enabled and c.mesh_name == "first" and c.sample_period == H for c in on)
-        assert all(c.header.stamp.sec * 10**9 + c.header.stamp.nanosec == 10**9 + round(c.first_sample_index * H * 1e9)
-                   for c in on)
-        got = np.concatenate([np.asarray(c.command) for c in on])
-        want = law(x, r)[3 * N:]
-        assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
-        np.testing.assert_allclose(np.concatenate([np.asarray(c.displacement_term) for c in on]),
-                                   G_D * x[np.arange(3 * N, 12 * N) - N_D], rtol=1e-12)
-        assert on[0].displacement_delay == pytest.approx(N_D * H, abs=1e-15)
-        assert on[0].velocity_delay == pytest.approx(N_V * H, abs=1e-15)
-        # an impulse in the DTE comes back exactly N_D samples later
-        imp_x, imp_r = np.full(2 * N, x[-1]), np.zeros(2 * N)
-        imp_x[40] += 1e-5
-        base = len(rig.commands)
-        for b in range(2):
-            rig.publish(12 * N + b * N, imp_x[b * N:(b + 1) * N], imp_r[b * N:(b + 1) * N])
-        rig.wait(lambda: len(rig.commands) >= base + 2, what="impulse commands")
-        d = np.concatenate([np.asarray(c.displacement_term) for c in rig.commands[base:base + 2]])
-        step = np.flatnonzero(np.abs(np.diff(d)) > 0.5 * G_D * 1e-5)
-        assert step.tolist() == [40 + N_D - 1, 40 + N_D]        # up at 40 + N_D, down at 41 + N_D
-        # diagnostics while the blocks flowed (the input may be stale by now: it went quiet)
-        rig.wait(lambda: any(v.get("enabled") == "True" and v.get("blocks") not in (None, "0") and lvl == OK
-                             for lvl, _, v in rig.status.get("delay_controller", [])), what="OK, enabled")
-        lvl, msg, values = [st for st in rig.status["delay_controller"] if st[2].get("enabled") == "True"][-1]
-        assert float(values["effective_velocity_delay_s"]) == pytest.approx(N_V * H + 0.06, rel=1e-6)
-        assert float(values["effective_displacement_delay_s"]) == pytest.approx(N_D * H + 0.06, rel=1e-6)
-        assert float(values["displacement_delay_rounding_s"]) == pytest.approx(-0.3 * H, rel=1e-4)
-        assert values["predicted_stable"] == "True" and float(values["transport_max_s"]) > 0
-        # stale input: WARN and one zero block continuing the index
-        next_index = 14 * N
-        rig.wait(lambda: any(st[0] == WARN and "stale" in st[1] for st in rig.status["delay_controller"]),
-                 timeout=10, what="WARN on stale input")
-        rig.wait(lambda: any(c.first_sample_index == next_index and not c.enabled for c in rig.commands),
-                 timeout=5, what="the zero block")
-        zero = [c for c in rig.commands if c.first_sample_index == next_index][0]
-        assert not any(zero.command) and len(zero.command) == N
-        # a NaN sample: zero commands, ERROR; then good blocks: OK again
-        bad_x, bad_r = signal(N, seed=5)
-        bad_x[17] = np.nan
-        n_diag = len(rig.status["delay_controller"])
-        base = len(rig.commands)
-        rig.publish(next_index, bad_x, bad_r)
-        rig.wait(lambda: len(rig.commands) > base, what="the NaN block's command")
-        nan_cmd = rig.commands[base]
-        assert not nan_cmd.enabled and not any(nan_cmd.command)
-        rig.wait(lambda: rig.level_seen("delay_controller", ERROR, n_diag), timeout=5, what="ERROR on NaN")
-        good_x, good_r = signal(30 * N, seed=9)
-        n_diag = len(rig.status["delay_controller"])
-        for b in range(30):
-            rig.publish(next_index + N + b * N, good_x[b * N:(b + 1) * N], good_r[b * N:(b + 1) * N])
-            time.sleep(0.05)
-            if rig.level_seen("delay_controller", OK, n_diag):
-                break
-        rig.wait(lambda: rig.level_seen("delay_controller", OK, n_diag), timeout=5, what="OK after recovery")
+        check_off_then_the_law(rig, x, r)
+        check_an_impulse_comes_back_n_d_samples_later(rig, x[-1])
+        check_diagnostics_while_enabled(rig)
+        check_stale_input(rig, 14 * N)
+        check_nan_then_recovery(rig, 14 * N)
         assert ctl.alive()
 
 
