@@ -89,36 +89,44 @@ def damping_block(value, k):
     return m
 
 
-def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_executor):
-    db = RigDatabase()
-    link = tmp_path / "rig.pty"
-    lis = Listener(ros_node)
-    # the bridge first (it retries until the pty exists), as the launcher may start them in any order
+def spin_for(executor, seconds):
+    """Spin ``executor`` for ``seconds`` (time that must pass: nothing is awaited)."""
+    spin_until(executor, lambda: False, seconds)
+
+
+def command_through_the_ramp(lis, ros_executor, t0):
+    """A damping block every ~100 ms through the ramp into the top hold; the values sent, in order."""
+    sent, k = [], 0
+    t_end = max(t0 + START_HOLD + RAMP + 0.5, time.time() + 1.5)
+    while time.time() < t_end:
+        if k % 5 == 0:
+            value = 100.0 + 1.5 * k
+            lis.cmd_pub.publish(damping_block(value, k))
+            sent.append(value)
+        k += 1
+        spin_for(ros_executor, 0.02)
+    return sent
+
+
+def run_rig_and_bridge(link, lis, ros_executor):
+    """The bridge first (it retries until the pty exists, as the launcher may start them in any order), then
+    the simulator's profile with commands sent back: (profile start, values sent, the bridge's last diagnostics)."""
     bridge_params = {"channel": str(link), "command_timeout": 60.0, "reopen_initial_s": 0.02, "reopen_max_s": 0.1}
     with NodeProcess("can_bridge", params=bridge_params) as bridge:
         bridge.wait_ready()
         with NodeProcess("rig_simulator", params=sim_params(link)) as sim:
             t0 = profile_start(sim)
             assert spin_until(ros_executor, lambda: len(lis.drive) > 20, 30), bridge.log()
-            sent = []
-            k = 0
-            # through the ramp into the top hold
-            t_end = max(t0 + START_HOLD + RAMP + 0.5, time.time() + 1.5)
-            while time.time() < t_end:
-                if k % 5 == 0:                              # a block every ~100 ms
-                    value = 100.0 + 1.5 * k
-                    lis.cmd_pub.publish(damping_block(value, k))
-                    sent.append(value)
-                k += 1
-                spin_until(ros_executor, lambda: False, 0.02)
+            sent = command_through_the_ramp(lis, ros_executor, t0)
             # the simulator decoded the last command frame from the bus (diagnostics at 1 Hz)
             assert spin_until(ros_executor, lambda: (lis.last_diag("rig_simulator") or (0, "", {}))[2]
                               .get("latest_command") == f"{sent[-1]:g}", 5), (sent[-1], lis.last_diag("rig_simulator"))
             assert bridge.alive() and sim.alive()
-            bridge_diag = lis.last_diag("can_bridge")
+            return t0, sent, lis.last_diag("can_bridge")
 
-    # /rig/drive: the simulator's profile at the frame timestamps
-    drive = lis.drive
+
+def assert_drive_follows_the_profile(drive, t0, link):
+    """/rig/drive: the simulator's profile at the frame timestamps, with a small positive latency."""
     assert len(drive) > 200
     assert all(m.source == m.SOURCE_CAN and m.source_id == str(link) and m.header.frame_id == "rig" for m in drive)
     lat = []
@@ -139,35 +147,48 @@ def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_execu
     # 0.5 rpm quantisation is 0.28 ms on this ramp; bus + decode latency must be positive and small
     assert lat.min() > -0.001 and np.median(lat) < 0.05 and lat.max() < 0.5, (lat.min(), np.median(lat), lat.max())
 
-    # raw frames: each /rig/drive message comes from a 0x100 frame on /rig/can/rx with the same stamp and bytes
-    rx_ids = {f.id for f in lis.rx}
-    assert {0x100, 0x110, 0x701, 0x702} <= rx_ids <= set(db.by_id)
-    # the DBC's cycle times on the bus: status every 10 ms, heartbeats every 100 ms (median intervals;
-    # a tick the loaded machine delays moves one frame, not the schedule)
+
+def assert_received_frames(rx, drive, db):
+    """Each /rig/drive message comes from a 0x100 frame on /rig/can/rx with the same stamp and bytes; the
+    DBC's cycle times on the bus: status every 10 ms, heartbeats every 100 ms (median intervals: a tick
+    the loaded machine delays moves one frame, not the schedule)."""
+    assert {0x100, 0x110, 0x701, 0x702} <= {f.id for f in rx} <= set(db.by_id)
     for ident, cycle in ((0x100, 0.01), (0x110, 0.01), (0x701, 0.1), (0x702, 0.1)):
-        ts = np.array(sorted(stamp(f) for f in lis.rx if f.id == ident))
+        ts = np.array(sorted(stamp(f) for f in rx if f.id == ident))
         assert np.median(np.diff(ts)) == pytest.approx(cycle, rel=0.2), hex(ident)
-    by_stamp = {(stamp(f), f.id): f for f in lis.rx}
+    by_stamp = {(stamp(f), f.id): f for f in rx}
     for m in drive[::10]:
         f = by_stamp[(stamp(m), 0x100)]
         assert f.direction == f.DIRECTION_RX and f.dlc == 8 == len(f.data) and not f.is_extended
         vals = db.db.decode_message(0x100, bytes(f.data))
         assert vals["MotorSpeed"] * RPM == pytest.approx(m.motor_speed, abs=1e-9)
 
-    # commands: every frame on /rig/can/tx decodes to a value we published, the last one to the last
-    tx_cmd = [f for f in lis.tx if f.id == 0x200]
-    assert {f.id for f in lis.tx} == {0x200, 0x710}
-    assert all(f.direction == f.DIRECTION_TX and f.dlc == len(f.data) == db.by_id[f.id].length for f in lis.tx)
-    assert all(bytes(f.data) == b"\x05" for f in lis.tx if f.id == 0x710)     # suite heartbeat: operational
+
+def assert_sent_frames(tx, sent, db):
+    """Every command frame on /rig/can/tx decodes to a value we published, the last one to the last, never
+    faster than the DBC's 10 ms cycle; the suite's heartbeat says operational."""
+    tx_cmd = [f for f in tx if f.id == 0x200]
+    assert {f.id for f in tx} == {0x200, 0x710}
+    assert all(f.direction == f.DIRECTION_TX and f.dlc == len(f.data) == db.by_id[f.id].length for f in tx)
+    assert all(bytes(f.data) == b"\x05" for f in tx if f.id == 0x710)
     values = [db.db.decode_message(0x200, bytes(f.data))["DampingValue"] for f in tx_cmd]
     assert len(values) >= 0.9 * len(sent)
     assert all(any(abs(v - s) < 5e-4 for s in sent) for v in values)
     assert values[-1] == pytest.approx(sent[-1], abs=5e-4)
     enabled = {db.db.decode_message(0x200, bytes(f.data))["DampingEnabled"] for f in tx_cmd}
     assert enabled == {1}
-    # command frames never faster than the DBC's 10 ms cycle
     times = np.array([stamp(f) for f in tx_cmd])
     assert np.min(np.diff(times)) > 0.0095
+
+
+def test_rig_simulator_to_bridge_and_commands_back(tmp_path, ros_node, ros_executor):
+    db = RigDatabase()
+    link = tmp_path / "rig.pty"
+    lis = Listener(ros_node)
+    t0, sent, bridge_diag = run_rig_and_bridge(link, lis, ros_executor)
+    assert_drive_follows_the_profile(lis.drive, t0, link)
+    assert_received_frames(lis.rx, lis.drive, db)
+    assert_sent_frames(lis.tx, sent, db)
     assert bridge_diag is not None and bridge_diag[2]["rejected_bad_checksum"] == "0"
 
 
