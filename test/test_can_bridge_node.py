@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from ros_processes import NodeProcess
 from test_can_end_to_end import Listener, spin_until, stamp
+from waiting import wait_until
 
 from gear_dynamics.io.can_codec import RPM, FrameEncoder, RawFrame, Rejection, RigDatabase, RigMonitor, frame_checksum
 from gear_dynamics.io.slcan import SlcanAdapter
@@ -46,8 +47,8 @@ class FakeRig:
 
     def _run(self):
         n = 0
-        while not self._stop.is_set() and not self.adapter.is_open:
-            time.sleep(0.005)
+        wait_until(lambda: self._stop.is_set() or self.adapter.is_open, 120, "the bridge to open the adapter",
+                   poll=0.005)
         while not self._stop.is_set():
             t = time.time()
             if n % 10 == 0:
@@ -60,7 +61,7 @@ class FakeRig:
             if self.junk is not None:
                 self.junk(self)
             n += 1
-            time.sleep(max(0.0, 0.01 - (time.time() - t)))
+            time.sleep(max(0.0, 0.01 - (time.time() - t)))      # the rig's 10 ms cycle itself
 
 
 def raw_authentic(db, enc, name, raw):
