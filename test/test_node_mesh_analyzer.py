@@ -100,14 +100,18 @@ class Rig:
         """Until the analyzer under test receives blocks: one-block 'handshake' mesh messages until
         its log names that mesh (a subscription count is not enough: a SIGKILLed analyzer stays
         matched until its lease runs out). The handshake mesh is never analysed."""
-        end = time.monotonic() + timeout
-        while "mesh 'handshake'" not in self.node.log():
-            assert time.monotonic() < end, f"the analyzer never received /gear/state:\n{self.node.log()}"
-            msg = self.Block(mesh_name="handshake", model_name="test", sample_period=DT, first_sample_index=0,
-                             dte=[0.0], dte_rate=[0.0], mesh_force=[0.0], pinion_speed=[0.0], gear_speed=[0.0],
-                             mesh_phase=[0.0], contact_state=[1])
-            self.pub.publish(msg)
-            time.sleep(0.1)
+        wait_until(self._handshake, timeout, "the analyzer to receive /gear/state", poll=0.1,
+                   detail=lambda: f"its log:\n{self.node.log()}")
+
+    def _handshake(self) -> bool:
+        """Whether the analyzer's log names the handshake mesh yet; if not, publish one handshake block."""
+        if "mesh 'handshake'" in self.node.log():
+            return True
+        msg = self.Block(mesh_name="handshake", model_name="test", sample_period=DT, first_sample_index=0,
+                         dte=[0.0], dte_rate=[0.0], mesh_force=[0.0], pinion_speed=[0.0], gear_speed=[0.0],
+                         mesh_phase=[0.0], contact_state=[1])
+        self.pub.publish(msg)
+        return False
 
     def publish(self, arrays, model="gear_pair", mesh="mesh", sample_period=DT, pace=0.002):
         """Publish the arrays in BLOCK-sample blocks, continuing the mesh's stream index; returns the
@@ -275,10 +279,12 @@ def test_a_killed_analyzer_does_not_disturb_the_rest(rig, conditions):
         rig.wait_matched()
         rig.publish(arrays)
         rig.wait_for(lambda: rig.analyses, what="a first analysis")
+        second = rig.index.get("mesh", 0)        # the stream index the second pass starts at
         worker = threading.Thread(target=lambda: rig.publish(arrays, pace=0.005))
         t0 = time.monotonic()
         worker.start()
-        time.sleep(0.3)
+        wait_until(lambda: sum(i >= second for i in got) >= 10, 30, "10 blocks of the second pass at the other "
+                   "subscriber")       # the kill comes while the blocks stream
         node.kill()
         worker.join(60)
         publish_s = time.monotonic() - t0
