@@ -6,12 +6,12 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 from ros_processes import NodeProcess
 from test_bag_support import plain, same
+from waiting import wait_settled, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 BAG = REPO / "bags" / "sample_run"
@@ -40,10 +40,8 @@ def replay_analyses(node, executor, rate: float) -> list:
                                   "--require-subscribers", "--delay", "2"],
                                  capture_output=True, text=True, cwd=REPO, timeout=120)
             assert out.returncode == 0, out.stderr
-            last, end = -1, time.monotonic() + 30
-            while time.monotonic() < end and (len(got) != last or not got):
-                last = len(got)
-                time.sleep(1.0)
+            wait_until(lambda: got, 30, "a first replayed analysis")
+            wait_settled(lambda: len(got), 1.0, 30, "the replayed analyses")
     finally:
         stop.set()
         th.join(5)
