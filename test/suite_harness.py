@@ -15,7 +15,9 @@ from waiting import wait_until
 
 
 class Probe:
-    def __init__(self, context, name="probe"):
+    def __init__(self, context, name="probe", drive=True):
+        """``drive``: with the /rig/drive publisher (False: only listening, for a test whose recorder
+        records /rig/drive from its own publishers)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
@@ -31,7 +33,7 @@ class Probe:
         self.analyses = []
         self.diags = defaultdict(list)           # status name -> [(t_arrival, level, message, values)]
         self.sent = []                           # DriveState messages published, in order
-        self.drive_pub = self.node.create_publisher(DriveState, topics.DRIVE, topics.qos())
+        self.drive_pub = self.node.create_publisher(DriveState, topics.DRIVE, topics.qos()) if drive else None
         self.node.create_subscription(MeshStateBlock, topics.STATE, self._on_state, topics.state_qos())
         self.node.create_subscription(DampingCommand, topics.DAMPING_CMD, self._on_cmd, topics.qos())
         self.node.create_subscription(MeshAnalysis, topics.ANALYSIS, self._on_analysis, topics.qos())
@@ -87,6 +89,11 @@ class Probe:
                 if name.startswith(prefix) and entries:
                     return entries[-1]
         return None
+
+    def recorded(self) -> int:
+        """The messages the recorder reports written (its diagnostics, 1 Hz); 0 before its first report."""
+        d = self.last_diag("recorder")
+        return int(d[3].get("messages", 0)) if d else 0
 
     def levels_seen(self, prefix):
         with self.lock:

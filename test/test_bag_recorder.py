@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 from ros_processes import NodeProcess
+from suite_harness import Probe
 from test_bag_support import read_mcap, read_rosbags
+from waiting import wait_matched as wait_matched_both_sides
 from waiting import wait_until
 
 REPO = Path(__file__).resolve().parent.parent
@@ -46,17 +48,21 @@ def test_sigint_sigterm_lose_nothing_and_new_topics_are_picked_up(tmp_path, ros_
         wait_matched(pub)
         for i in range(300):
             pub.publish(drive(i))
-            time.sleep(0.002)
+            time.sleep(0.002)      # pacing: a 500 Hz stream, not a burst into the queue
         # a topic that appears mid-run (best effort: the recorder must not ask for reliable)
         late = ros_node.create_publisher(DriveState, "/late/drive",
                                          QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
-        wait_matched(late)
-        time.sleep(0.3)            # best effort: give the new match a moment on both sides
+        # best effort loses what is sent before the recorder's side has matched too: give it that moment
+        wait_matched_both_sides(lambda: late.get_subscription_count() > 0, 20, "the recorder's late subscription")
         for i in range(100):
             late.publish(drive(1000 + i))
-            time.sleep(0.002)
+            time.sleep(0.002)      # pacing, as above
         pub.wait_for_all_acked()
-        time.sleep(0.5)
+        probe = Probe(ros_node.context, name="probe_recorder", drive=False)    # the recorder's diagnostics
+        try:
+            probe.wait_for(lambda p: p.recorded() >= 300 + 95, 10, "the recorder to report 395 messages written")
+        finally:
+            probe.close()
         os.killpg(rec.proc.pid, sig)
         assert rec.proc.wait(20) == 0, rec.log()
     from gear_dynamics.io.bag.metadata import read_metadata
@@ -90,10 +96,12 @@ def test_sigkill_then_recover_keeps_all_but_the_last_second(tmp_path, ros_node):
                 pub.publish(drive(i))
                 sent_at.append(time.monotonic())
                 i += 1
-                time.sleep(0.004)
+                time.sleep(0.004)      # pacing: a 250 Hz stream
         th = threading.Thread(target=publish)
         th.start()
-        time.sleep(3.0)
+        # 300 messages sent more than a second before the kill (the last second may be lost)
+        wait_until(lambda: len(sent_at) > 301 and time.monotonic() - sent_at[301] > 1.0, 60,
+                   "301 messages sent more than 1 s ago")
         t_kill = time.monotonic()
         rec.kill()
         stop.set()
