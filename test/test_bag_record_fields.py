@@ -346,7 +346,7 @@ def test_a_message_older_than_the_flush_period_is_on_disk(tmp_path):
     bag.flush_if_due()
     assert _recoverable(tmp_path / "b", tmp_path) == 1
     bag.write(TOPIC, b"b", 2000)
-    time.sleep(0.35)
+    time.sleep(0.35)                                      # the flush period passing again
     bag.write(TOPIC, b"c", 3000)                          # a write after the period flushes by itself
     assert _recoverable(tmp_path / "b", tmp_path) == 3
     bag.close()
@@ -361,11 +361,11 @@ def test_by_default_a_message_is_on_disk_half_a_second_after_it_was_written(tmp_
     bag.add_topic(TOPIC, TYPE, definition="string data", type_hash="")
     t0 = time.monotonic()
     bag.write(TOPIC, b"a", 1000)
-    time.sleep(0.3)
+    time.sleep(0.3)                                      # less than the default period passing
     bag.flush_if_due()
     if time.monotonic() - t0 < 0.45:                     # (a machine too slow for this proves nothing here)
         assert _recoverable(tmp_path / "b", tmp_path) == 0
-    time.sleep(max(0.0, 0.52 - (time.monotonic() - t0)))
+    time.sleep(max(0.0, 0.52 - (time.monotonic() - t0)))  # and on past the default 0.5 s
     bag.flush_if_due()
     assert _recoverable(tmp_path / "b", tmp_path) == 1
     bag.close()

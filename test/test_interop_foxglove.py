@@ -20,6 +20,7 @@ from pathlib import Path
 import foxglove_js
 import numpy as np
 from ros_processes import NodeProcess
+from suite_harness import Probe
 from test_bag_recorder import wait_matched
 from test_bag_support import TYPES, sample_messages
 
@@ -104,10 +105,15 @@ def test_a_bag_the_recorder_writes_decodes_in_foxglove_and_rosbags(tmp_path, ros
                 c.command, c.displacement_term, c.velocity_term = [], [], []
             for t, m in msgs.items():
                 pubs[t].publish(m)
-            time.sleep(0.01)
+            time.sleep(0.01)                 # pacing: 100 sets a second, not one burst
         for p in pubs.values():
             p.wait_for_all_acked()
-        time.sleep(0.3)
+        probe = Probe(ros_node.context, name="probe_recorder", drive=False)    # the recorder's diagnostics
+        n = 12 * len(TYPES)
+        try:
+            probe.wait_for(lambda p: p.recorded() >= n, 10, f"the recorder to report {n} messages written")
+        finally:
+            probe.close()
         os.killpg(rec.proc.pid, signal.SIGINT)
         assert rec.proc.wait(20) == 0, rec.log()
     counts = assert_foxglove_decodes_every_message(bag, tmp_path)
@@ -133,7 +139,7 @@ def _publish_suite(ros_node, stop: threading.Event, sent: dict) -> None:
                 pubs[t].publish(m)
                 sent.setdefault(t, []).append(m)
         i += 1
-        time.sleep(0.05)
+        time.sleep(0.05)          # the 20 Hz rate itself
 
 
 def _served(port_proc) -> str:

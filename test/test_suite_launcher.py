@@ -148,7 +148,7 @@ def test_ctrl_c_stops_every_node_cleanly(tmp_path):
         line = proc.stdout.readline()
         assert line, "".join(lines)
         lines.append(line)
-    time.sleep(1.0)
+    time.sleep(1.0)        # the suite running a moment: Ctrl-C on running nodes, not on their start-up
     proc.send_signal(signal.SIGINT)
     try:
         out, _ = proc.communicate(timeout=120)
