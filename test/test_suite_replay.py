@@ -14,12 +14,12 @@ windows before the replay began (verdict_hold.py) is compared by the window's ow
 import math
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
 from ros_processes import NodeProcess, node_env
 from suite_harness import Probe
+from waiting import wait_settled, wait_until
 
 from gear_dynamics.analysis.section_history import CAPACITY
 from gear_dynamics.io.bag import BagReader, BagWriter
@@ -59,11 +59,14 @@ def _same(a, b, rel=1e-9):
     return a == b or abs(a - b) <= rel * max(abs(a), abs(b))
 
 
-@pytest.mark.exclusive
-def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
-    bag = tmp_path / "live"
+ANALYZER = {"hop": HOP, "window": 0.5, "chaos_indicators_always": True}
+
+
+def record_live_run(ros_context, bag):
+    """Recorder and mesh_analyzer up, then gear_model driven at 280 rad/s for 5 s; the bag holds the
+    live /gear/state and /gear/analysis."""
     recorder = NodeProcess("recorder", params={"output": str(bag), "topics": "/gear/state /gear/analysis"})
-    analyzer = NodeProcess("mesh_analyzer", params={"hop": HOP, "window": 0.5, "chaos_indicators_always": True})
+    analyzer = NodeProcess("mesh_analyzer", params=ANALYZER)
     probe = Probe(ros_context)
     try:
         recorder.wait_ready(60)
@@ -72,54 +75,96 @@ def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
                                                    "damping_mesh": "", "sample_period": T})
         model.wait_ready(120)
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
-
-        def feed():
-            for _ in range(500):
-                probe.drive(280.0, 0.0, 5.0)
-                time.sleep(0.01)
-        feeder = threading.Thread(target=feed)
-        feeder.start()
-        feeder.join()
+        for _ in range(500):
+            probe.drive(280.0, 0.0, 5.0)
+            time.sleep(0.01)            # the drive's 100 Hz: 5 s of the rig's input, time that must pass
         assert model.stop() == 0, model.log()
-        time.sleep(1.0)
+        wait_until(lambda: probe.analyses, 60, "a first live analysis")
+        wait_settled(lambda: len(probe.analyses), 1.0, 60, "the live analyses")   # the last windows' too
     finally:
         analyzer.stop()
         recorder.stop()
         probe.close()
-    reader = BagReader(bag)
-    live = [(m, a) for m, a in reader.decoded(["/gear/analysis"])]
-    assert len(live) >= 10, f"only {len(live)} live analyses recorded"
+
+
+def trim_to_a_live_window(reader, live, trimmed):
+    """Write the bag's /gear/state from the first sample of a live window of mesh "first" on (the live
+    windows start at index i0 + k*hop), so a fresh analyzer's hops fall on the live windows."""
     first_state = next(a for m, a in reader.decoded(["/gear/state"]))
     t0_ns = _ns(first_state.header.stamp) - round(first_state.first_sample_index * T * 1e9)
-    # the live windows of mesh "first" start at index i0 + k*hop: replay from such an index
     w0 = min(_ns(a.header.stamp) for _, a in live if a.mesh_name == "first")
     i0 = round((w0 - t0_ns) * 1e-9 / T)
     hop_n = round(HOP / T)
     decoded_states = list(reader.decoded(["/gear/state"]))
     start_index = min(s.first_sample_index for _, s in decoded_states
                       if s.first_sample_index >= i0 and (s.first_sample_index - i0) % hop_n == 0)
-    trimmed = tmp_path / "trimmed"
     info = reader.topics()["/gear/state"]
     with BagWriter(trimmed) as out:
         out.add_topic("/gear/state", info.type, qos=info.offered_qos_profiles or None)
         for (m, s) in decoded_states:
             if s.first_sample_index >= start_index:
                 out.write("/gear/state", m.data, m.log_time, m.publish_time)
-    fresh = NodeProcess("mesh_analyzer", params={"hop": HOP, "window": 0.5, "chaos_indicators_always": True})
+
+
+def replay_into_a_fresh_analyzer(ros_context, bag):
+    """`gear-dynamics bag play` of ``bag`` into a fresh mesh_analyzer: the analyses it published."""
+    fresh = NodeProcess("mesh_analyzer", params=ANALYZER)
     probe = Probe(ros_context, name="probe_replay")
     try:
         fresh.wait_ready(60)
         # --delay: the analyzer's side of discovery may lag the player's, which then loses its first messages
-        play = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(trimmed),
+        play = subprocess.run([sys.executable, "-m", "gear_dynamics.cli", "bag", "play", str(bag),
                                "--wait-for-subscribers", "20", "--require-subscribers", "--delay", "1"],
                               capture_output=True, text=True, env=node_env(), timeout=180)
         assert play.returncode == 0, play.stdout + play.stderr
-        time.sleep(2.0)
+        wait_until(lambda: probe.analyses, 60, "a first replayed analysis")
+        wait_settled(lambda: len(probe.analyses), 2.0, 60, "the replayed analyses")
     finally:
         fresh.stop()
         with probe.lock:
             replayed = list(probe.analyses)
         probe.close()
+    return replayed
+
+
+def assert_same_window_fields(a, r):
+    """The fields computed from the window's samples alone."""
+    for f in SCALARS:
+        assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f))
+    for f in ("dominant_orders", "dominant_frequencies", "dominant_amplitudes"):
+        assert len(getattr(a, f)) == len(getattr(r, f)) and all(
+            _same(x, y) for x, y in zip(getattr(a, f), getattr(r, f))), f
+
+
+def assert_same_history_results(a, r, same_start):
+    """The indicators, their convergence and the verdict (which depend on the analyzer's history)."""
+    for f in INDICATORS:
+        assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f), same_start)
+    assert _own_verdict_reason(a.verdict_reason) == _own_verdict_reason(r.verdict_reason)
+    assert (a.window_verdict, a.converged) == (r.window_verdict, r.converged)
+    if same_start or "held: " not in a.verdict_reason + r.verdict_reason:
+        assert (a.verdict, a.verdict_reason) == (r.verdict, r.verdict_reason)
+
+
+def same_history(a, r, replayed, live_analyses) -> bool:
+    """Both analyzers held the same history at this window: the replay's saw the stream from the live run's
+    first window on (it then resets and fills its history at the same windows), or both histories are full
+    (recomputed on a schedule of stream time: stream_analysis.py); and neither is still settling. Equal
+    counts alone are not enough: the counts recomputed follow one sequence, so a replay that lost its
+    first messages (DDS discovery) reaches the live count of an earlier window from later samples."""
+    same_start = first_stamp(replayed, r.mesh_name) == first_stamp(live_analyses, r.mesh_name)
+    full = a.section_sample_count == r.section_sample_count == CAPACITY
+    return (same_start or full) and "settling" not in a.verdict_reason + r.verdict_reason
+
+
+@pytest.mark.exclusive
+def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
+    record_live_run(ros_context, tmp_path / "live")
+    reader = BagReader(tmp_path / "live")
+    live = [(m, a) for m, a in reader.decoded(["/gear/analysis"])]
+    assert len(live) >= 10, f"only {len(live)} live analyses recorded"
+    trim_to_a_live_window(reader, live, tmp_path / "trimmed")
+    replayed = replay_into_a_fresh_analyzer(ros_context, tmp_path / "trimmed")
     live_by_key = {(a.mesh_name, _ns(a.header.stamp)): a for _, a in live}
     live_analyses = [a for _, a in live]
     matched = settled = 0
@@ -128,24 +173,10 @@ def test_replayed_bag_gives_the_live_analysis(ros_context, tmp_path):
         if a is None:
             continue
         matched += 1
-        for f in SCALARS:
-            assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f))
-        for f in ("dominant_orders", "dominant_frequencies", "dominant_amplitudes"):
-            assert len(getattr(a, f)) == len(getattr(r, f)) and all(
-                _same(x, y) for x, y in zip(getattr(a, f), getattr(r, f))), f
-        # the same history: the replay's analyzer saw the stream from the live run's first window on (it
-        # then resets and fills its history at the same windows), or both histories are full (recomputed
-        # on a schedule of stream time: stream_analysis.py). Equal counts alone are not enough: the counts
-        # recomputed follow one sequence, so a replay that lost its first messages (DDS discovery) reaches
-        # the live count of an earlier window from later samples.
-        same_start = first_stamp(replayed, r.mesh_name) == first_stamp(live_analyses, r.mesh_name)
-        full = a.section_sample_count == r.section_sample_count == CAPACITY
-        if (same_start or full) and "settling" not in a.verdict_reason + r.verdict_reason:
+        assert_same_window_fields(a, r)
+        if same_history(a, r, replayed, live_analyses):
             settled += 1
-            for f in INDICATORS:
-                assert _same(getattr(a, f), getattr(r, f)), (f, getattr(a, f), getattr(r, f), same_start)
-            assert _own_verdict_reason(a.verdict_reason) == _own_verdict_reason(r.verdict_reason)
-            assert (a.window_verdict, a.converged) == (r.window_verdict, r.converged)
-            if same_start or "held: " not in a.verdict_reason + r.verdict_reason:
-                assert (a.verdict, a.verdict_reason) == (r.verdict, r.verdict_reason)
-    assert matched >= 8, f"{matched} windows in common of {len(replayed)} replayed, {len(live)} live"
+            same_start = first_stamp(replayed, r.mesh_name) == first_stamp(live_analyses, r.mesh_name)
+            assert_same_history_results(a, r, same_start)
+    assert matched >= 8, (f"{matched} windows in common ({settled} with the same history) of {len(replayed)} "
+                          f"replayed, {len(live)} live")
