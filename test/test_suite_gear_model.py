@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from ros_processes import NodeProcess
 from suite_harness import Probe
+from waiting import wait_until
 
 from gear_dynamics.hil.drive_input import DriveInput, DriveSample
 from gear_dynamics.hil.live_model import LiveModelConfig, replay
@@ -73,7 +74,44 @@ def _publish_profile(probe, speeds, rate=100.0, ahead=0.0):
     """Publish (speed rad/s, brake N m) pairs at ``rate`` Hz, stamped now + ``ahead`` s."""
     for w, brake in speeds:
         probe.drive(w, 0.0, brake, stamp_ns=probe.node.get_clock().now().nanoseconds + round(ahead * 1e9))
-        time.sleep(1.0 / rate)
+        time.sleep(1.0 / rate)          # the rate itself: the rig's input, time that must pass
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def _wait_stream_past_last_input(probe, beyond=0.5, timeout=30.0):
+    """Until the model's stream (mesh "first") reaches ``beyond`` s past the last drive sample's stamp:
+    every sample sent has acted, and the stream holds what follows it for that long."""
+    with probe.lock:
+        until_ns = _stamp_ns(probe.sent[-1].header.stamp) + round(beyond * 1e9)
+    probe.wait_for(lambda p: p.states["first"] and _stamp_ns(p.states["first"][-1].header.stamp)
+                   + round(len(p.states["first"][-1].dte) * T * 1e9) >= until_ns, timeout,
+                   f"the stream {beyond:g} s past the last drive sample")
+
+
+def _offline_drive_input(sent, t0_ns):
+    """The node's DriveInput (its parameters in these runs) offered the samples sent, on the stream's clock."""
+    di = DriveInput(max_speed=1600.0, max_torque=5000.0, input_delay=0.04, input_timeout=0.5, safe_ramp=2.0)
+    for m in sent:
+        di.offer(DriveSample((_stamp_ns(m.header.stamp) - t0_ns) * 1e-9, m.motor_speed, m.motor_torque,
+                             m.brake_torque))
+    return di
+
+
+def _input_ok(p) -> bool:
+    """The model runs on valid input: OK, or WARN only for a missed deadline on a loaded machine."""
+    d = p.last_diag("gear_model")
+    return bool(d and d[3].get("input") == "ok" and (d[1] == OK or "deadline" in d[2]))
+
+
+def _input_ok_else_publish(probe) -> bool:
+    """Whether the input is ok; if not, 0.1 s more of 200 rad/s first."""
+    if _input_ok(probe):
+        return True
+    _publish_profile(probe, [(200.0, 0.0)] * 10)
+    return False
 
 
 def test_stream_tiles_time_and_equals_an_offline_replay(probe):
@@ -86,7 +124,7 @@ def test_stream_tiles_time_and_equals_an_offline_replay(probe):
         # before the model reaches its stamp: a loaded machine cannot make one late
         prof = [(314.159 * min(1.0, k / 300), 5.0 if k < 200 else 12.0) for k in range(600)]
         _publish_profile(probe, prof, ahead=1.0)
-        time.sleep(1.5)
+        _wait_stream_past_last_input(probe)
     finally:
         code = node.stop()
     assert code == 0, node.log()
@@ -103,10 +141,7 @@ def test_stream_tiles_time_and_equals_an_offline_replay(probe):
     # offline: the same samples through the same LiveModel
     cfg = LiveModelConfig(model="amt_two_speed", drive_mode="speed", sample_period=T, block_duration=BLOCK,
                           brake_dof="gear4.theta", damping_mesh="")
-    di = DriveInput(max_speed=1600.0, max_torque=5000.0, input_delay=0.04, input_timeout=0.5, safe_ramp=2.0)
-    for m in sent:
-        di.offer(DriveSample((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t0_ns) * 1e-9,
-                             m.motor_speed, m.motor_torque, m.brake_torque))
+    di = _offline_drive_input(sent, t0_ns)
     last = blocks["first"][-1]
     n_blocks = (last.first_sample_index + len(last.dte)) // cfg.samples_per_block
     offline = {r.first_sample_index: r for r in replay(cfg, di, 0.0, n_blocks)}
@@ -121,24 +156,25 @@ def test_stream_tiles_time_and_equals_an_offline_replay(probe):
     assert blocks["first"][-1].pinion_speed[-1] == pytest.approx(314.159, rel=1e-9)
 
 
+def _publish_bad_inputs(probe):
+    """NaN, inf, -inf and out-of-range (> max_speed) speeds, then a NaN brake torque and a huge motor torque."""
+    for bad in (math.nan, math.inf, -math.inf, 5000.0):
+        probe.drive(bad)
+        time.sleep(0.01)      # 10 ms apart, as a 100 Hz rig's samples: time that must pass
+    probe.drive(200.0, brake_torque=math.nan)
+    probe.drive(200.0, motor_torque=1e9)
+
+
 def test_bad_input_is_rejected_then_stale_input_ramps_the_model_down(probe):
     node = _start({"input_timeout": 0.3, "safe_ramp": 1.0, "input_delay": 0.05, "fault_hold": 1.0})
     try:
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
         _publish_profile(probe, [(200.0, 0.0)] * 150)          # 1.5 s at 200 rad/s
-        # and on until the model runs on the valid input (OK, or WARN for a missed deadline on a loaded
-        # machine: a rejection is a new cause, published at once at either level)
-        end = time.monotonic() + 20
-        while not ((d := probe.last_diag("gear_model")) and d[3].get("input") == "ok"
-                   and (d[1] == OK or "deadline" in d[2])) and time.monotonic() < end:
-            _publish_profile(probe, [(200.0, 0.0)] * 10)
-        d = probe.last_diag("gear_model")
-        assert d[3]["input"] == "ok" and (d[1] == OK or "deadline" in d[2]), d
-        for bad in (math.nan, math.inf, -math.inf, 5000.0):    # NaN, inf, and out of range (> max_speed)
-            probe.drive(bad)
-            time.sleep(0.01)
-        probe.drive(200.0, brake_torque=math.nan)
-        probe.drive(200.0, motor_torque=1e9)
+        # and on until the model runs on the valid input (a rejection is then a new cause, published at
+        # once at either level)
+        wait_until(lambda: _input_ok_else_publish(probe), 20, "the model on valid input", poll=0.0,
+                   detail=lambda: str(probe.last_diag("gear_model")))
+        _publish_bad_inputs(probe)
         expected = {"rejected_non_finite": "4", "rejected_speed_out_of_range": "1",
                     "rejected_torque_out_of_range": "1", "rejected_inputs": "6"}
         # (right after the bad samples the node says "rejected"; a moment later, with no valid
@@ -159,8 +195,7 @@ def test_bad_input_is_rejected_then_stale_input_ramps_the_model_down(probe):
         # loaded machine)
         feeder = threading.Thread(target=_publish_profile, args=(probe, [(100.0, 0.0)] * 300))
         feeder.start()
-        probe.wait_for(lambda p: (d := p.last_diag("gear_model")) and (d[1] == OK or "deadline" in d[2])
-                       and d[3]["input"] == "ok", 10, "the input warning cleared")
+        probe.wait_for(_input_ok, 10, "the input warning cleared")
         feeder.join()
     finally:
         assert node.stop() == 0, node.log()
@@ -216,6 +251,36 @@ def _damping_block(first_index, values):
     return msg
 
 
+CMD_BLOCK = 400   # samples per damping command block
+
+
+def _command_a_burst_ahead(probe, cmd_pub):
+    """0.1 s of a 600 Hz, 40 N force from 0.4 s ahead of the model on, then nothing: (its first sample
+    index, the command blocks as (first index, values, enabled))."""
+    with probe.lock:
+        now_index = probe.states["first"][-1].first_sample_index
+    n = CMD_BLOCK
+    start = now_index + 8000
+    sent_cmds = []
+    for k in range(5):
+        first = start + k * n
+        values = 40.0 * np.sin(2 * np.pi * 600.0 * T * (first + np.arange(n)))
+        cmd_pub.publish(_damping_block(first, values))
+        sent_cmds.append((first, values, True))
+    return start, sent_cmds
+
+
+def _replays_with_and_without(blocks, sent, t0_ns, sent_cmds):
+    """The offline replay of the same drive samples with the commands and without: first index -> result."""
+    cfg = LiveModelConfig(model="amt_two_speed", drive_mode="speed", sample_period=T, block_duration=BLOCK,
+                          brake_dof="gear4.theta", damping_mesh="first", actuation_delay=0.06)
+    n_blocks = (blocks[-1].first_sample_index + len(blocks[-1].dte)) // cfg.samples_per_block
+    with_cmd = {r.first_sample_index: r for r in replay(cfg, _offline_drive_input(sent, t0_ns), 0.0, n_blocks,
+                                                         sent_cmds)}
+    without = {r.first_sample_index: r for r in replay(cfg, _offline_drive_input(sent, t0_ns), 0.0, n_blocks)}
+    return with_cmd, without
+
+
 def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
     """Commands for samples ahead of the model (as a controller's are, by the actuation delay)
     act sample-exact: the online DTE equals the offline replay with the same commands, and
@@ -224,24 +289,15 @@ def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
     from gear_dynamics_msgs.msg import DampingCommand
     cmd_pub = probe.node.create_publisher(DampingCommand, topics.DAMPING_CMD, topics.qos())
     node = _start({"damping_mesh": "first", "actuation_delay": 0.06, "input_delay": 0.04})
-    sent_cmds = []
     try:
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0 and cmd_pub.get_subscription_count() > 0
                        and len(p.states["first"]) > 0, 30, "gear_model subscribed and streaming")
         feeder = threading.Thread(target=_publish_profile, args=(probe, [(250.0, 5.0)] * 400), kwargs={"ahead": 1.0})
         feeder.start()
-        time.sleep(1.0)
-        with probe.lock:
-            now_index = probe.states["first"][-1].first_sample_index
-        n = 400
-        start = now_index + 8000                     # 0.4 s ahead of the model
-        for k in range(5):                           # 0.1 s of a 600 Hz, 40 N force, then nothing
-            first = start + k * n
-            values = 40.0 * np.sin(2 * np.pi * 600.0 * T * (first + np.arange(n)))
-            cmd_pub.publish(_damping_block(first, values))
-            sent_cmds.append((first, values, True))
+        time.sleep(1.0)          # 1 s into the feed (time that must pass): the commands land mid-run
+        start, sent_cmds = _command_a_burst_ahead(probe, cmd_pub)
         feeder.join()
-        time.sleep(1.5)
+        _wait_stream_past_last_input(probe)
     finally:
         assert node.stop() == 0, node.log()
     with probe.lock:
@@ -250,18 +306,7 @@ def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
     _, t0_ns = _contiguous(blocks)
     d = probe.last_diag("gear_model")[3]
     assert d["late_command_samples"] == "0" and d["late_inputs"] == "0", d
-    cfg = LiveModelConfig(model="amt_two_speed", drive_mode="speed", sample_period=T, block_duration=BLOCK,
-                          brake_dof="gear4.theta", damping_mesh="first", actuation_delay=0.06)
-
-    def drive_input():
-        di = DriveInput(max_speed=1600.0, max_torque=5000.0, input_delay=0.04, input_timeout=0.5, safe_ramp=2.0)
-        for m in sent:
-            di.offer(DriveSample((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t0_ns) * 1e-9,
-                                 m.motor_speed, m.motor_torque, m.brake_torque))
-        return di
-    n_blocks = (blocks[-1].first_sample_index + len(blocks[-1].dte)) // cfg.samples_per_block
-    with_cmd = {r.first_sample_index: r for r in replay(cfg, drive_input(), 0.0, n_blocks, sent_cmds)}
-    without = {r.first_sample_index: r for r in replay(cfg, drive_input(), 0.0, n_blocks)}
+    with_cmd, without = _replays_with_and_without(blocks, sent, t0_ns, sent_cmds)
     scale = max(np.max(np.abs(b.dte)) for b in blocks)
     worst = max(float(np.max(np.abs(np.asarray(b.dte) - with_cmd[b.first_sample_index].block.mesh("first").dte)))
                 for b in blocks) / scale
@@ -271,11 +316,29 @@ def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
     assert effect > 1e-3, f"the commands did not act: {effect:.3g}"
     # the force acted from sample index + 1200 (0.06 s) on: before it the runs are identical
     applied = [i for i in with_cmd if np.any(with_cmd[i].damping != 0.0)]
-    assert min(applied) <= start + 1200 < min(applied) + n
+    assert min(applied) <= start + 1200 < min(applied) + CMD_BLOCK
     first_block = with_cmd[min(applied)]
     k0 = start + 1200 - first_block.first_sample_index
     assert np.all(first_block.damping[:k0] == 0.0)
     assert first_block.damping[k0] == pytest.approx(40.0 * math.sin(2 * math.pi * 600.0 * T * start), abs=1e-12)
+
+
+def _kill_mid_feed(probe, others):
+    """Feed 300 rad/s for 10 s; 1 s in, a 3 s window, the kill of ``others``, a 4 s window (the windows are
+    measurements: their time must pass). The model's diagnostics and the monotonic times at the edges."""
+    feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 1000))
+    feeder.start()
+    time.sleep(1.0)              # the feed under way before the first window
+    diag_before, t_before = probe.last_diag("gear_model"), time.monotonic()
+    time.sleep(3.0)              # the window before the kill
+    diag_kill, t_kill = probe.last_diag("gear_model"), time.monotonic()
+    for o in others:
+        o.kill()
+    time.sleep(4.0)              # the window after it
+    t_end = time.monotonic()
+    diag_end = probe.last_diag("gear_model")
+    feeder.join()
+    return (diag_before, diag_kill, diag_end), (t_before, t_kill, t_end)
 
 
 @pytest.mark.exclusive      # counts deadline misses: another worker's numba compile made 65 of 200 late
@@ -300,19 +363,7 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
         for o in others:
             o.wait_ready(120)
         probe.wait_for(lambda p: p.drive_pub.get_subscription_count() > 0, 30, "gear_model subscribed")
-        feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 1000))
-        feeder.start()
-        time.sleep(1.0)
-        diag_before, t_before = probe.last_diag("gear_model"), time.monotonic()
-        time.sleep(3.0)
-        diag_kill = probe.last_diag("gear_model")
-        t_kill = time.monotonic()
-        for o in others:
-            o.kill()
-        time.sleep(4.0)
-        t_end = time.monotonic()
-        diag_end = probe.last_diag("gear_model")
-        feeder.join()
+        (diag_before, diag_kill, diag_end), (t_before, t_kill, t_end) = _kill_mid_feed(probe, others)
         assert model.alive()
     finally:
         for o in others:
