@@ -195,26 +195,30 @@ def test_model_has_30_dofs_and_the_papers_table1(ev):
     assert fb.displacement_delay == fb.velocity_delay == pytest.approx(2 * math.pi / W_REF / 9, rel=1e-9)
 
 
-def test_yaml_matches_si_design(ev, design):
-    spec = ev.spec
+def _assert_si_bodies(spec, design):
     for name, (m, inertia, tilt) in design["bodies"].items():
         got = {d.axis: d.inertia for d in spec.dofs if d.body == name}
         assert got["x"] == got["y"] == got["z"] == pytest.approx(m, rel=1e-9)
         assert got["theta"] == pytest.approx(inertia, rel=1e-9)
         assert got["rot_y"] == got["rot_z"] == pytest.approx(tilt, rel=1e-9)
+
+
+def _assert_si_shafts_and_housing(spec, design, s):
     cpl = {c.name: c for c in spec.couplings}
     for name, (p, q, K, C) in design["shafts"].items():
         c = cpl[f"{name}_shaft"]
         assert c.dofs == tuple(f"{b}.{ax}" for b in (p, q) for ax in AXES)
         np.testing.assert_allclose(c.stiffness, K, rtol=1e-9, atol=1e-9 * np.abs(K).max())
         np.testing.assert_allclose(c.damping, C, rtol=1e-9, atol=1e-9 * np.abs(C).max())
-    s = SI_DESIGN["scales"]
     for dof, k, c in SI_DESIGN["housing"]:
         kind = ("rotation",) * 2 if dof.split(".")[1].startswith("rot") else ("translation",) * 2
         h = cpl[f"housing_{dof.replace('.', '_')}"]
         assert h.dofs == (dof,)
         assert h.stiffness[0, 0] == pytest.approx(nd.stiffness_to_dimensionless(k, s, kind), rel=1e-9)
         assert h.damping[0, 0] == pytest.approx(nd.damping_to_dimensionless(c, s, kind), rel=1e-9)
+
+
+def _assert_si_bearings(spec, s):
     for b in spec.bearings:
         body = b.dof_y.split(".")[0]
         z, ball, pitch, k_b, sense = SI_DESIGN["bearings"][body]
@@ -225,6 +229,9 @@ def test_yaml_matches_si_design(ev, design):
         assert b.cage_ratio == pytest.approx(sense * (1 - ball / pitch) / 2, rel=1e-9)   # inner ring turning
         c_bar = SI_DESIGN["bearing_damping_N_s_per_m"] / (s.mass_kg * s.natural_frequency_rad_s)
         assert b.damping == pytest.approx(c_bar, rel=1e-9)
+
+
+def _assert_si_meshes(spec, design):
     for mesh in ("stage1", "stage2"):
         got, want = line_terms(spec, mesh), design[mesh]
         assert set(got) == set(want)
@@ -235,6 +242,9 @@ def test_yaml_matches_si_design(ev, design):
     assert st2.mean == pytest.approx(k2_mean, rel=1e-9)
     np.testing.assert_allclose(st2.cos, k2_cos, rtol=0, atol=1e-9)
     np.testing.assert_allclose(st2.sin, k2_sin, rtol=0, atol=1e-9)
+
+
+def _assert_si_loads_and_drive(spec, design, s):
     loads = {ld.name: ld for ld in spec.loads}
     a = design["a"]
     f = SI_DESIGN["dynamic_load"]
@@ -247,12 +257,26 @@ def test_yaml_matches_si_design(ev, design):
     assert nd.torque_to_si(drive.value, s) == pytest.approx(0.9867, abs=1e-4)       # N m, the doc's number
     for name, (m, _, _) in SI_DESIGN["bodies"].items():
         assert loads[f"gravity_{name}"].value == pytest.approx(-m * 9.81 / s.force_N, rel=1e-9)
-    # rigid rolling at the reference w: pinion speed w/20, gear speeds by the a-ratios
+
+
+def _assert_rigid_rolling_start(spec, design):
+    """Rigid rolling at the reference w: pinion speed w/20, gear speeds by the a-ratios."""
+    a = design["a"]
     w1 = W_REF / TEETH_1
     want_speed = {"rotor.theta": w1, "pinion1.theta": w1, "gear1.theta": w1 * a[0] / a[1],
                   "pinion2.theta": w1 * a[0] / a[1], "gear2.theta": w1 * a[0] / a[1] * a[2] / a[3]}
     for dof, v in want_speed.items():
         assert spec.initial_velocity[dof] == pytest.approx(v, rel=1e-9)
+
+
+def test_yaml_matches_si_design(ev, design):
+    spec, s = ev.spec, SI_DESIGN["scales"]
+    _assert_si_bodies(spec, design)
+    _assert_si_shafts_and_housing(spec, design, s)
+    _assert_si_bearings(spec, s)
+    _assert_si_meshes(spec, design)
+    _assert_si_loads_and_drive(spec, design, s)
+    _assert_rigid_rolling_start(spec, design)
 
 
 def test_stage2_stiffness_is_the_engines_geometry_result_over_Kp(ev):

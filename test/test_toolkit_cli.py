@@ -179,6 +179,55 @@ def test_reproduce_ev_two_stage_writes_its_document_with_the_computed_numbers(tm
     assert rc == 2 and "hypoid-axle" in err
 
 
+class PlantedDampingSweeps:
+    """run_sweep's stand-in for the EV damping study: keeps the settings of each sweep asked for and answers
+    with planted points, periodic (period 7) going up from position 3 on (and a lone one at 1), coming
+    down from position 5 on (positions in increasing order); each point's cells tell which point it is."""
+    PERIODIC = {1: lambda i: i == 1 or i >= 3, -1: lambda i: i >= 5}
+
+    def __init__(self):
+        self.ran = []
+
+    def __call__(self, data, source, settings, client=None, progress=False):
+        from gear_dynamics.analysis.sweep import PointResult, SweepResult
+        self.ran.append(settings)
+        res = SweepResult(settings, source, settings.mesh)
+        n = len(settings.values)
+        for sign in (1, -1):
+            for k, v in enumerate(settings.values if sign > 0 else settings.values[::-1]):
+                i = k if sign > 0 else n - 1 - k
+                per = 7 if self.PERIODIC[sign](i) else 0
+                off = 0.01 * i if sign > 0 else 0.02 * i + 0.01       # tells which point fills a cell
+                res.points.append(PointResult(sign, k, v, 1.0, 1.0, np.full(20, 1.0 + 0.01 * i), 1.3, 0.8, 1.0,
+                                              0.1, (1.0 - off, off, 0.0), per, math.nan if per else 0.9, 0.01, 2,
+                                              1 if per else 2, "planted"))
+        return res
+
+
+def _assert_damping_sweeps_ran(ran, speeds):
+    """One sweep per (mesh, speed): of the mesh's damping coefficient 2 zeta m_eq, both ways, at the speed."""
+    assert len(ran) == len(speeds)
+    for st, (mesh, w, zetas, m_eq) in zip(ran, speeds):
+        assert st.parameter == f"meshes[{mesh}].damping.coefficient" and st.mesh == mesh
+        assert st.direction == "both" and st.carry_state
+        np.testing.assert_allclose(st.values, 2 * m_eq * zetas, rtol=1e-9)
+        assert dict(st.overrides) == pytest.approx({"drives[motor].mode": "speed",
+                                                    "drives[motor].value": w * 0.013 / 0.26})
+
+
+def _assert_damping_tables(rep, doc, key, zetas, digits):
+    """Every point tabled up and down by its zeta; where each direction turns periodic and stays so."""
+    for s in rep.numbers[key]:
+        assert s["zeta"] == pytest.approx(list(zetas))
+        assert s["periodic_from"] == pytest.approx({"up": zetas[3], "down": zetas[5]})
+        assert s["up"]["period"] == [7 if i == 1 or i >= 3 else 0 for i in range(len(zetas))]
+    rows = [line for line in doc.splitlines() if line.startswith(f"| {zetas[1]:.{digits}f} |")]
+    assert rows == [f"| {zetas[1]:.{digits}f} | stable / unstable | 7 / 0 | nan / 0.90 | 0.01 / 0.03 |"] \
+        * len(rep.numbers[key])
+    sym = key[len("damping_"):]
+    assert f"going up from {sym} = {zetas[3]:g} on, coming down from {sym} = {zetas[5]:g} on" in doc
+
+
 def test_reproduce_ev_damping_study_tables_the_points_its_sweeps_ran(tmp_path, monkeypatch):
     """The EV damping study with run_sweep replaced by planted points (the 30-DOF sweeps take minutes): it
     sweeps each mesh's damping coefficient 2 zeta m_eq (the stage-2 m_eq equals that mesh's mean stiffness,
@@ -187,25 +236,8 @@ def test_reproduce_ev_damping_study_tables_the_points_its_sweeps_ran(tmp_path, m
     import gear_dynamics.analysis.reproduce.ev_two_stage as ev
     from gear_dynamics.analysis.model_path import compiled_with, model_data
     from gear_dynamics.analysis.reproduce.report import Report
-    from gear_dynamics.analysis.sweep import PointResult, SweepResult
-    # increasing-order positions that are periodic: up from 3 on (and a lone one at 1), down from 5 on
-    periodic = {1: lambda i: i == 1 or i >= 3, -1: lambda i: i >= 5}
-    ran = []
-
-    def planted_sweep(data, source, settings, client=None, progress=False):
-        ran.append(settings)
-        res = SweepResult(settings, source, settings.mesh)
-        n = len(settings.values)
-        for sign in (1, -1):
-            for k, v in enumerate(settings.values if sign > 0 else settings.values[::-1]):
-                i = k if sign > 0 else n - 1 - k
-                per = 7 if periodic[sign](i) else 0
-                off = 0.01 * i if sign > 0 else 0.02 * i + 0.01       # tells which point fills a cell
-                res.points.append(PointResult(sign, k, v, 1.0, 1.0, np.full(20, 1.0 + 0.01 * i), 1.3, 0.8, 1.0,
-                                              0.1, (1.0 - off, off, 0.0), per, math.nan if per else 0.9, 0.01, 2,
-                                              1 if per else 2, "planted"))
-        return res
-    monkeypatch.setattr(ev, "run_sweep", planted_sweep)
+    sweeps = PlantedDampingSweeps()
+    monkeypatch.setattr(ev, "run_sweep", sweeps)
     data, source = model_data("ev_two_stage")
     rep = Report("ev-two-stage", "t")
     ev._add_damping(rep, data, source, tmp_path, None, False, True)
@@ -213,25 +245,10 @@ def test_reproduce_ev_damping_study_tables_the_points_its_sweeps_ran(tmp_path, m
     stage2_mean = compiled_with(data, source).spec.mesh("stage2").stiffness.mean
     speeds = [("stage1", w, zeta1, 1.0) for w in ev.EV_DAMPING_STAGE1_W] + \
              [("stage2", w, zeta2, stage2_mean) for w in ev.EV_DAMPING_STAGE2_W]
-    assert len(ran) == len(speeds)
-    for st, (mesh, w, zetas, m_eq) in zip(ran, speeds):
-        assert st.parameter == f"meshes[{mesh}].damping.coefficient" and st.mesh == mesh
-        assert st.direction == "both" and st.carry_state
-        np.testing.assert_allclose(st.values, 2 * m_eq * zetas, rtol=1e-9)
-        assert dict(st.overrides) == pytest.approx({"drives[motor].mode": "speed",
-                                                    "drives[motor].value": w * 0.013 / 0.26})
+    _assert_damping_sweeps_ran(sweeps.ran, speeds)
     doc = rep.markdown("t", 0)
-    for key, zetas, digits in (("damping_zeta_1", zeta1, 2), ("damping_zeta_2", zeta2, 3)):
-        for s in rep.numbers[key]:
-            assert s["zeta"] == pytest.approx(list(zetas))
-            assert s["periodic_from"] == pytest.approx({"up": zetas[3], "down": zetas[5]})
-            assert s["up"]["period"] == [7 if i == 1 or i >= 3 else 0 for i in range(len(zetas))]
-        rows = [line for line in doc.splitlines() if line.startswith(f"| {zetas[1]:.{digits}f} |")]
-        assert rows == [f"| {zetas[1]:.{digits}f} | stable / unstable | 7 / 0 | nan / 0.90 | 0.01 / 0.03 |"] \
-            * len(rep.numbers[key])
-        sym = key[len("damping_"):]
-        assert (f"going up from {sym} = {zetas[3]:g} on, coming down from {sym} = {zetas[5]:g} on"
-                in doc)
+    _assert_damping_tables(rep, doc, "damping_zeta_1", zeta1, 2)
+    _assert_damping_tables(rep, doc, "damping_zeta_2", zeta2, 3)
     json.dumps({k: rep.numbers[k] for k in ("damping_zeta_1", "damping_zeta_2")}, allow_nan=False)   # --json
     for name in rep.figures:
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
