@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_cli_condition import DT, SPEED, Z, synthetic_stream
 
-from gear_dynamics.analysis.condition_monitor import MonitorConfig
+from gear_dynamics.analysis.condition_monitor import Level, MonitorConfig
 from gear_dynamics.analysis.condition_stream import ConditionStream
 from gear_dynamics.analysis.model_pairing import LATE, LIVE, NONE, SILENT, ModelPairing
 
@@ -59,7 +59,7 @@ def test_a_model_two_seconds_late_still_gives_the_model_residual_in_every_window
     # the last `lag` blocks wait for model blocks that never come (the feed ends): still pending, in order
     assert len(released) + len(pairing.pending) == len(meas) and released == sorted(released)
     after = [w for w in windows if w.first_revolution >= 60]
-    assert len(after) >= 5 and all(w.level == 2 and w.tooth == 9 and w.scores["model_residual_rms"] > 6
+    assert len(after) >= 5 and all(w.level == Level.ERROR and w.tooth == 9 and w.scores["model_residual_rms"] > 6
                                    for w in after)
 
 
@@ -123,9 +123,9 @@ def test_a_model_not_under_the_same_drive_is_no_reference():
                 out += stream.push(b[0], b[1], b[2], b[3], m)
         return out
     unchecked = [w for w in windows(False) if w.first_revolution >= 28]
-    assert any(w.level == 2 and w.worst_indicator == "model_residual_rms" for w in unchecked)   # a false alarm
+    assert any(w.level == Level.ERROR and w.worst_indicator == "model_residual_rms" for w in unchecked)  # false alarm
     checked = windows(True)
     assert all(math.isfinite(w.metrics["model_residual_rms"]) for w in checked if w.first_revolution + 4 <= 28)
     after = [w for w in checked if w.first_revolution >= 28]
     assert after and not any(math.isfinite(w.metrics.get("model_residual_rms", math.nan)) for w in after)
-    assert all(w.level == 0 for w in after)
+    assert all(w.level == Level.OK for w in after)

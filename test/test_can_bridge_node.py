@@ -17,6 +17,7 @@ from waiting import wait_until
 
 from gear_dynamics.io.can_codec import RPM, FrameEncoder, RawFrame, Rejection, RigDatabase, RigMonitor, frame_checksum
 from gear_dynamics.io.slcan import SlcanAdapter
+from gear_dynamics.nodes.diagnostics import ERROR, OK
 
 
 class FakeRig:
@@ -62,6 +63,12 @@ class FakeRig:
                 self.junk(self)
             n += 1
             time.sleep(max(0.0, 0.01 - (time.time() - t)))      # the rig's 10 ms cycle itself
+
+
+def bridge_reports(lis, level, text) -> bool:
+    """Whether the bridge's last diagnostics are at ``level`` with ``text`` in the message."""
+    d = lis.last_diag("can_bridge")
+    return d is not None and d[0] == level and text in d[1]
 
 
 def raw_authentic(db, enc, name, raw):
@@ -169,13 +176,7 @@ def test_pty_closed_under_the_bridge_and_reopened(tmp_path, ros_node, ros_execut
             rig.stop()
             adapter.close()                              # unplugged: the port errors, the link is gone
             t_lost = time.time()
-
-            def level_is(level, text):
-                def cond():
-                    d = lis.last_diag("can_bridge")
-                    return d is not None and d[0] == level and text in d[1]
-                return cond
-            assert spin_until(ros_executor, level_is(2, "bus"), 10), lis.last_diag("can_bridge")
+            assert spin_until(ros_executor, lambda: bridge_reports(lis, ERROR, "bus"), 10), lis.last_diag("can_bridge")
             assert "CAN bus lost" in bridge.log()
             spin_until(ros_executor, lambda: False, 1.5)    # a few failed attempts with backoff
             n_during = len([m for m in lis.drive if stamp(m) > t_lost])
@@ -185,7 +186,8 @@ def test_pty_closed_under_the_bridge_and_reopened(tmp_path, ros_node, ros_execut
             t_back = time.time()
             assert spin_until(ros_executor, lambda: len([m for m in lis.drive if stamp(m) > t_back]) > 20, 20), \
                 bridge.log()
-            assert spin_until(ros_executor, level_is(0, "reopened 1x"), 10), lis.last_diag("can_bridge")
+            assert spin_until(ros_executor, lambda: bridge_reports(lis, OK, "reopened 1x"), 10), \
+                lis.last_diag("can_bridge")
             assert "CAN bus reopened" in bridge.log()
             assert lis.last_diag("can_bridge")[2]["reopen_count"] == "1"
             # commands reach the new adapter too (the suite heartbeat is on the bus again)

@@ -15,6 +15,7 @@ from waiting import Deadline, wait_until
 
 from gear_dynamics.hil.profiles import RPM, run_up
 from gear_dynamics.io.can_codec import RigDatabase
+from gear_dynamics.nodes.diagnostics import ERROR
 
 # the profile the simulator runs (its parameters below): hold 600 rpm 1 s, ramp to 6000 rpm in 3 s, hold
 START_RPM, END_RPM, START_HOLD, RAMP = 600.0, 6000.0, 1.0, 3.0
@@ -207,7 +208,7 @@ def test_silent_drive_heartbeat_stops_drive_and_reports_stale(tmp_path, ros_node
 
             def stale():
                 d = lis.last_diag("can_bridge")
-                return d is not None and d[0] == 2 and "drive stale" in d[1] and time.time() > t0 + stop_at + 1.0
+                return d is not None and d[0] == ERROR and "drive stale" in d[1] and time.time() > t0 + stop_at + 1.0
             assert spin_until(ros_executor, stale, 20), (lis.last_diag("can_bridge"), bridge.log())
             stale_seen = time.time()
             spin_until(ros_executor, lambda: False, 1.0)
@@ -312,7 +313,7 @@ def test_silent_drive_over_can_ramps_the_live_model_down(tmp_path, ros_node, ros
                 assert spin_until(ros_executor, standstill, 30), (lis.last_diag("gear_model"), gm.log()[-2000:])
                 t_still = time.time()
                 bridge_diag = lis.last_diag("can_bridge")
-                assert bridge_diag[0] == 2 and "drive stale" in bridge_diag[1]
+                assert bridge_diag[0] == ERROR and "drive stale" in bridge_diag[1]
                 assert gm.alive() and bridge.alive() and sim.alive()
     # standstill not before the heartbeat's last use + bridge timeout + model timeout + ramp
     assert t_still - (t0 + stop_at) > 0.3 + 0.3 + 1.0 - 0.3

@@ -106,8 +106,9 @@ def _condition_bag(path, error_tooth=5):
             bag.write(topic, serialize_message(st), ns)
         for j in range(30):
             t = 0.5 * j
-            level = GearCondition.LEVEL_ERROR if t >= 12.5 else GearCondition.LEVEL_WARN if t == 12.0 else 0
-            score = 40.0 if level == 2 else 7.0 if level == 1 else 1.0
+            level = GearCondition.LEVEL_ERROR if t >= 12.5 else GearCondition.LEVEL_WARN if t == 12.0 \
+                else GearCondition.LEVEL_OK
+            score = 40.0 if level == GearCondition.LEVEL_ERROR else 7.0 if level == GearCondition.LEVEL_WARN else 1.0
             c = GearCondition(mesh_name="first", gear="pinion", teeth=17, revolutions=5, window_duration=0.5,
                               speed=20 * math.pi, baseline_ready=j >= 10, level=level,
                               worst_indicator="model_residual_rms", suspected_tooth=error_tooth if level else 0,
