@@ -81,9 +81,11 @@ def _stamp_ns(stamp) -> int:
     return stamp.sec * 10**9 + stamp.nanosec
 
 
-def _wait_stream_past_last_input(probe, beyond=0.5, timeout=30.0):
+def _wait_stream_past_last_input(probe, beyond=0.1, timeout=30.0):
     """Until the model's stream (mesh "first") reaches ``beyond`` s past the last drive sample's stamp:
-    every sample sent has acted, and the stream holds what follows it for that long."""
+    every sample sent has acted (input_delay 0.04 s and a 0.02 s block). Not much more: from
+    input_timeout (0.5 s) past it the input is stale and the model ramps down, which a test that ends
+    on the held speed must not see (0.5 s here ended one on 312.3 of 314.159 rad/s)."""
     with probe.lock:
         until_ns = _stamp_ns(probe.sent[-1].header.stamp) + round(beyond * 1e9)
     probe.wait_for(lambda p: p.states["first"] and _stamp_ns(p.states["first"][-1].header.stamp)
