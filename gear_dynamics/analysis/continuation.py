@@ -142,7 +142,7 @@ def continue_branch(flow: FlowMap, x0: np.ndarray, p0: float, p_end: float, *, d
     x = np.array(x0, dtype=float)
     for _ in range(settle):
         x = flow(x, p0)
-    x, M, it = shoot(flow, x, p0, scale=scale, tol=tol, rel_step=rel_step)
+    x, _, it = shoot(flow, x, p0, scale=scale, tol=tol, rel_step=rel_step)
     sx = orbit_scales(flow, x, p0) if scale is None else np.asarray(scale, float)
     sp = abs(p0) if p0 != 0 else 1.0
     m = len(x)
@@ -163,47 +163,76 @@ def continue_branch(flow: FlowMap, x0: np.ndarray, p0: float, p_end: float, *, d
     p = p0
     h = ds
     while len(branch.points) < max_points:
-        u = np.concatenate([x / sx, [p / sp]])
-        pred = u + h * t
-        z = pred.copy()
-        ok, its = False, 0
-        while its < 12:
-            its += 1
-            xz, pz = z[:m] * sx, z[m] * sp
-            g = (flow(xz, pz) - xz) / sx
-            Mz, gpz = _jacobian(flow, xz, pz, sx, sp, rel_step)
-            A = np.zeros((m + 1, m + 1))
-            A[:m, :m] = (Mz - np.eye(m)) * sx[None, :] / sx[:, None]
-            A[:m, m] = gpz * sp / sx
-            A[m, :] = t
-            rhs = -np.concatenate([g, [t @ (z - pred)]])
-            try:
-                dz = np.linalg.solve(A, rhs)
-            except np.linalg.LinAlgError:
-                break
-            z = z + dz
-            if not np.all(np.isfinite(z)):
-                break
-            if np.max(np.abs(dz)) < tol:
-                ok = True
-                break
-        if not ok:
+        step = _correct(flow, np.concatenate([x / sx, [p / sp]]) + h * t, t, sx, sp, tol, rel_step)
+        if not step.converged:
             h /= 2
             if h < ds_min:
                 break
             continue
-        xn, pn = z[:m] * sx, z[m] * sp
-        Mn, gpn = _jacobian(flow, xn, pn, sx, sp, rel_step)
-        tn = _tangent(Mn, gpn, sx, sp, t)
-        x, p, t = xn, pn, tn
-        add(x, p, multipliers(Mn), its, float(t[-1]))
-        if (p - p_end) * direction > 0:
+        x, p = step.z[:m] * sx, step.z[m] * sp
+        M, gp = _jacobian(flow, x, p, sx, sp, rel_step)
+        t = _tangent(M, gp, sx, sp, t)
+        add(x, p, multipliers(M), step.iterations, float(t[-1]))
+        if _left_range(p, p0, p_end, direction, len(branch.points)):
             break
-        if (p - p0) * direction < 0 and len(branch.points) > 2:
-            break               # folded back past the start: the branch left the range asked for
-        h = min(h * 1.5, ds_max) if its <= 4 else (h / 1.5 if its > 7 else h)
+        h = _next_step(h, step.iterations, ds_max)
     branch.bifurcations = detect_bifurcations(branch)
     return branch
+
+
+@dataclass
+class _Correction:
+    """The Newton corrector's result: the point in scaled variables (x / sx, p / sp)."""
+    z: np.ndarray
+    converged: bool
+    iterations: int
+
+
+MAX_CORRECTOR_ITERATIONS = 12
+
+
+def _correct(flow: FlowMap, pred: np.ndarray, t: np.ndarray, sx: np.ndarray, sp: float, tol: float,
+             rel_step: float) -> _Correction:
+    """Newton on [G(z); t . (z - pred)] = 0 from the predicted point ``pred`` (scaled variables)."""
+    m = len(sx)
+    z = pred.copy()
+    its = 0
+    while its < MAX_CORRECTOR_ITERATIONS:
+        its += 1
+        xz, pz = z[:m] * sx, z[m] * sp
+        g = (flow(xz, pz) - xz) / sx
+        Mz, gpz = _jacobian(flow, xz, pz, sx, sp, rel_step)
+        rhs = -np.concatenate([g, [t @ (z - pred)]])
+        try:
+            dz = np.linalg.solve(_bordered_jacobian(Mz, gpz, t, sx, sp), rhs)
+        except np.linalg.LinAlgError:
+            return _Correction(z, False, its)
+        z = z + dz
+        if not np.all(np.isfinite(z)):
+            return _Correction(z, False, its)
+        if np.max(np.abs(dz)) < tol:
+            return _Correction(z, True, its)
+    return _Correction(z, False, its)
+
+
+def _bordered_jacobian(M: np.ndarray, gp: np.ndarray, t: np.ndarray, sx: np.ndarray, sp: float) -> np.ndarray:
+    """[G_x G_p; t^T] in scaled variables: the corrector's (m + 1) x (m + 1) matrix."""
+    m = len(sx)
+    A = np.zeros((m + 1, m + 1))
+    A[:m, :m] = (M - np.eye(m)) * sx[None, :] / sx[:, None]
+    A[:m, m] = gp * sp / sx
+    A[m, :] = t
+    return A
+
+
+def _left_range(p: float, p0: float, p_end: float, direction: float, n_points: int) -> bool:
+    """Past p_end, or folded back past the start (the branch left the range asked for)."""
+    return (p - p_end) * direction > 0 or ((p - p0) * direction < 0 and n_points > 2)
+
+
+def _next_step(h: float, iterations: int, ds_max: float) -> float:
+    """The arclength step after a corrector that took ``iterations``: longer when quick, shorter when slow."""
+    return min(h * 1.5, ds_max) if iterations <= 4 else (h / 1.5 if iterations > 7 else h)
 
 
 def _tangent(M: np.ndarray, gp: np.ndarray, sx: np.ndarray, sp: float, t_prev: np.ndarray | None) -> np.ndarray:

@@ -45,7 +45,7 @@ from gear_dynamics.errors import ModelError
 
 if TYPE_CHECKING:
     from gear_dynamics.model.compiled import CompiledModel
-    from gear_dynamics.model.simulator import DriveInputs, SimState
+    from gear_dynamics.model.simulator import DriveInputs, SimState, Simulator
 
 
 @dataclass
@@ -103,19 +103,11 @@ def lyapunov_exponents(model: CompiledModel, dt: float, *, n_exponents: int = 1,
     sim = rk4(interval, "interval")
     ref = sim.initial_state() if state is None else state.copy()
     m = model.energy_offset
-    k = int(n_exponents)
-    if not 1 <= k <= m:
-        raise ModelError(f"n_exponents = {n_exponents}: expected 1..{m} (the model's dynamic coordinates)")
-    if n_intervals < 1:
-        raise ModelError(f"n_intervals = {n_intervals}: expected >= 1")
+    k = _checked_counts(n_exponents, n_intervals, m)
     if transient > 0:
         sim.advance(ref, transient, drive)
     if scales is None:
-        probe = ref.copy()
-        block = rk4(dt, "dt").advance(probe, max(interval, 50 * dt), drive)
-        s = block.states[:, :m].std(axis=0)
-        top = float(s.max())
-        scales = np.maximum(s, 1e-6 * top) if top > 0 else np.ones(m)
+        scales = _spread_scales(rk4(dt, "dt"), ref, max(interval, 50 * dt), drive, m)
     scales = np.asarray(scales, float)
     rng = np.random.default_rng(seed)
     Q, _ = np.linalg.qr(rng.standard_normal((m, k)))
@@ -126,29 +118,57 @@ def lyapunov_exponents(model: CompiledModel, dt: float, *, n_exponents: int = 1,
         sim.advance(ref, interval, drive)
         for c in copies:
             sim.advance(c, interval, drive)
-        D = np.column_stack([(c.y[:m] - ref.y[:m]) / scales for c in copies]) / d0
-        Qn, R = np.linalg.qr(D)
-        signs = np.sign(np.diag(R))
-        signs[signs == 0] = 1.0
-        Qn, R = Qn * signs, (R.T * signs).T
+        R = _renormalise(ref, copies, scales, d0, m)
         if i >= 0:
             logs += np.log(np.abs(np.diag(R)))
-        Rinv = np.linalg.inv(R)
-        hd = np.stack([c.hist - ref.hist for c in copies], axis=-1) if ref.hist.size else None
-        for j, c in enumerate(copies):
-            c.y[:m] = ref.y[:m] + d0 * scales * Qn[:, j]
-            c.y[m:] = ref.y[m:]
-            c.t, c.h = ref.t, ref.h
-            c.drive[:] = ref.drive
-            if hd is not None:
-                c.hist[:] = ref.hist + hd @ Rinv[:, j]
-            c.hmeta[:] = ref.hmeta
-        if i >= 0:
             running[i] = logs / ((i + 1) * interval)
         if progress is not None:
             progress(i + 1 + int(align_intervals), n_intervals + int(align_intervals))
     return LyapunovSpectrum(logs / (n_intervals * interval), running, float(interval), int(n_intervals),
                             float(d0), tuple(model.state_names[:m]))
+
+
+def _checked_counts(n_exponents: int, n_intervals: int, m: int) -> int:
+    """The number of exponents asked for, checked against the model's ``m`` dynamic coordinates."""
+    k = int(n_exponents)
+    if not 1 <= k <= m:
+        raise ModelError(f"n_exponents = {n_exponents}: expected 1..{m} (the model's dynamic coordinates)")
+    if n_intervals < 1:
+        raise ModelError(f"n_intervals = {n_intervals}: expected >= 1")
+    return k
+
+
+def _spread_scales(sim: Simulator, ref: SimState, duration: float, drive: DriveInputs | None,
+                   m: int) -> np.ndarray:
+    """Each dynamic coordinate's spread over a pre-run of ``duration`` from a copy of ``ref``, floored at
+    1e-6 of the largest (ones when nothing moves)."""
+    probe = ref.copy()
+    block = sim.advance(probe, duration, drive)
+    s = block.states[:, :m].std(axis=0)
+    top = float(s.max())
+    scales: np.ndarray = np.maximum(s, 1e-6 * top) if top > 0 else np.ones(m)
+    return scales
+
+
+def _renormalise(ref: SimState, copies: list[SimState], scales: np.ndarray, d0: float, m: int) -> np.ndarray:
+    """QR of the copies' separations (scaled, over d0), R's diagonal made positive; each copy put back at
+    d0 from ``ref`` along its orthonormal direction, its delay history mapped by the same R^-1. Returns R."""
+    D = np.column_stack([(c.y[:m] - ref.y[:m]) / scales for c in copies]) / d0
+    Qn, R = np.linalg.qr(D)
+    signs = np.sign(np.diag(R))
+    signs[signs == 0] = 1.0
+    Qn, R = Qn * signs, (R.T * signs).T
+    Rinv = np.linalg.inv(R)
+    hd = np.stack([c.hist - ref.hist for c in copies], axis=-1) if ref.hist.size else None
+    for j, c in enumerate(copies):
+        c.y[:m] = ref.y[:m] + d0 * scales * Qn[:, j]
+        c.y[m:] = ref.y[m:]
+        c.t, c.h = ref.t, ref.h
+        c.drive[:] = ref.drive
+        if hd is not None:
+            c.hist[:] = ref.hist + hd @ Rinv[:, j]
+        c.hmeta[:] = ref.hmeta
+    return R
 
 
 def _perturbed(ref: SimState, delta: np.ndarray) -> SimState:

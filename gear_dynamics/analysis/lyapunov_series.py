@@ -108,7 +108,6 @@ def largest_lyapunov(x: npt.ArrayLike, sample_period: float, delay: int | None =
     (samples of the divergence curve) to 4 mean periods, at least 10. NaN exponent when the
     series is too short, constant or not finite.
     """
-    from scipy.spatial import cKDTree
     x = np.asarray(x, float)
     if len(x) > MAX_POINTS:
         x = x[-MAX_POINTS:]
@@ -127,6 +126,23 @@ def largest_lyapunov(x: npt.ArrayLike, sample_period: float, delay: int | None =
         return _nan_estimate()
     last = n - horizon                  # references and neighbours must have `horizon` points after them
     refs = np.unique(np.linspace(0, last - 1, min(max_references, last)).astype(int))
+    neighbour = _far_neighbours(y, refs, last, w)
+    ok = neighbour >= 0
+    refs, neighbour = refs[ok], neighbour[ok]
+    if len(refs) < 10:
+        return _nan_estimate()
+    curve = _divergence_curve(y, refs, neighbour, horizon)
+    if not np.all(np.isfinite(curve)):
+        return _nan_estimate()
+    lo, hi = _fit_range(curve)
+    steps = np.arange(horizon)
+    slope = np.polyfit(steps[lo:hi + 1], curve[lo:hi + 1], 1)[0]
+    return LyapunovEstimate(float(slope / sample_period), tau, m, w, curve, (lo, hi))
+
+
+def _far_neighbours(y: np.ndarray, refs: np.ndarray, last: int, w: int) -> np.ndarray:
+    """Each reference's nearest neighbour among y[:last] at least ``w`` samples away in time (-1: none)."""
+    from scipy.spatial import cKDTree
     tree = cKDTree(y[:last])
     # nearest neighbour at least w samples away in time: ask for enough neighbours to skip the
     # reference's own stretch of trajectory, widen for references still unresolved
@@ -144,21 +160,19 @@ def largest_lyapunov(x: npt.ArrayLike, sample_period: float, delay: int | None =
         if k >= last:
             break
         k = min(last, k * 4)
-    ok = neighbour >= 0
-    refs, neighbour = refs[ok], neighbour[ok]
-    if len(refs) < 10:
-        return _nan_estimate()
+    return neighbour
+
+
+def _divergence_curve(y: np.ndarray, refs: np.ndarray, neighbour: np.ndarray, horizon: int) -> np.ndarray:
+    """y(k) = <ln |Y_{i+k} - Y_{j+k}|> over the reference / neighbour pairs, k = 0..horizon-1 (pairs at
+    distance 0 left out at that k)."""
     steps = np.arange(horizon)
     d = np.linalg.norm(y[refs[:, None] + steps] - y[neighbour[:, None] + steps], axis=2)
     with np.errstate(divide="ignore"):
         logd = np.log(d)
     logd[~np.isfinite(logd)] = np.nan
-    curve = np.nanmean(logd, axis=0)
-    if not np.all(np.isfinite(curve)):
-        return _nan_estimate()
-    lo, hi = _fit_range(curve)
-    slope = np.polyfit(steps[lo:hi + 1], curve[lo:hi + 1], 1)[0]
-    return LyapunovEstimate(float(slope / sample_period), tau, m, w, curve, (lo, hi))
+    curve: np.ndarray = np.nanmean(logd, axis=0)
+    return curve
 
 
 def _fit_range(curve: np.ndarray) -> tuple[int, int]:
