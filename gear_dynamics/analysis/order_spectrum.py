@@ -79,13 +79,8 @@ def order_spectrum(signal: npt.ArrayLike, mesh_phase: npt.ArrayLike, sample_peri
     if phi[-1] < phi[0]:
         phi = -phi
     if np.any(np.diff(phi) <= 0):
-        # the phase must advance for a grid in it; keep the longest strictly advancing run
-        bad = np.nonzero(np.diff(phi) <= 0)[0]
-        edges = np.concatenate([[-1], bad, [n - 1]])
-        k = int(np.argmax(np.diff(edges)))
-        lo, hi = edges[k] + 1, edges[k + 1] + 1
-        x, phi = x[lo:hi], phi[lo:hi]
-        v = None if v is None else v[lo:hi]
+        # the phase must advance for a grid in it
+        x, phi, v = _longest_advancing_run(x, phi, v)
         n = len(x)
         if n < 16:
             return _empty()
@@ -100,14 +95,32 @@ def order_spectrum(signal: npt.ArrayLike, mesh_phase: npt.ArrayLike, sample_peri
     y = resample_on_phase(grid, phi, x, v, sample_period)
     t_end = np.interp(phi[0] + span, phi, np.arange(n) * sample_period)
     shaft_frequency = span_cycles / teeth / t_end if t_end > 0 else math.nan
-    y = y - np.mean(y)
-    w = np.hanning(m)
-    spec = np.fft.rfft(y * w)
-    amp = 2.0 * np.abs(spec) / np.sum(w)
+    amp = _hann_amplitudes(y)
     revolutions = span_cycles / teeth
     orders = np.arange(len(amp)) / revolutions
     d_o, d_f, d_a, frac = _dominant(amp, orders, revolutions, shaft_frequency, n_dominant)
     return OrderSpectrum(orders, amp, revolutions, shaft_frequency, d_o, d_f, d_a, frac)
+
+
+def _longest_advancing_run(x: np.ndarray, phi: np.ndarray,
+                           v: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """x, phi and v (when given) cut to the longest run of samples where the phase strictly advances."""
+    n = len(x)
+    bad = np.nonzero(np.diff(phi) <= 0)[0]
+    edges = np.concatenate([[-1], bad, [n - 1]])
+    k = int(np.argmax(np.diff(edges)))
+    lo, hi = edges[k] + 1, edges[k + 1] + 1
+    return x[lo:hi], phi[lo:hi], None if v is None else v[lo:hi]
+
+
+def _hann_amplitudes(y: np.ndarray) -> np.ndarray:
+    """Single-sided amplitude spectrum of y: the mean removed, Hann-windowed, amplitude-corrected
+    (2|X| / sum(w))."""
+    y = y - np.mean(y)
+    w = np.hanning(len(y))
+    spec = np.fft.rfft(y * w)
+    amp: np.ndarray = 2.0 * np.abs(spec) / np.sum(w)
+    return amp
 
 
 def _dominant(amp: np.ndarray, orders: np.ndarray, revolutions: float, shaft_frequency: float,

@@ -206,66 +206,83 @@ def simulate_point(data: ModelData, source: str, settings: SweepSettings, value:
 
     ``carried``: the (state, mesh frequency) a previous point returned, or None for a fresh start.
     """
-    from gear_dynamics.model import Simulator
-    from gear_dynamics.model.solvers import solver_for
     from gear_dynamics.model.timing import mesh_frequency
 
-    values: dict[str, object] = dict(settings.overrides)
-    values[settings.parameter] = float(value)
-    for path, xs, ys in settings.linked:
-        values[path] = float(np.interp(float(value), xs, ys))
-    model = compiled_with(data, source, values)
-
-    def rk4(dt: float, sample_period: float) -> Simulator:
-        # the sweep picks its step per forcing period; the registry checks it (and the delay history)
-        solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": sample_period},
-                                    source=f"sweep at {settings.parameter} = {float(value):.9g}")
-        return Simulator(model, solver, sample_period=sample)
-
+    model = _point_model(data, source, settings, value)
     spec = model.spec
     mesh = settings.mesh or spec.meshes[0].name
     y = model.initial_state() if carried is None else carried[0].y
     drives = np.array([d.value for d in spec.drives], dtype=float)
     w = mesh_frequency(model, _rolling_at_speed_drive(model, y), drives, mesh)
     if not w > 0 and carried is None and spec.solver.get("dt"):
-        # a model that starts at rest (torque-driven, no initial speed): spin it up with its own
-        # step first, for as many of its own mesh periods as the transient, to have a mesh period
-        dt0 = float(spec.solver["dt"])
-        n0 = int(spec.solver.get("steps_per_mesh_period") or settings.steps_per_period)
-        spin = rk4(dt0, dt0 * n0)
-        first = spin.initial_state()
-        spin.advance(first, max(1, settings.transient_periods) * n0 * dt0)
-        carried = (first, 0.0)
-        w = mesh_frequency(model, first.y, drives, mesh)
+        carried = (_spun_up(model, settings, value), 0.0)
+        w = mesh_frequency(model, carried[0].y, drives, mesh)
     if not (w > 0 and math.isfinite(w)):
         raise ConfigError(source, settings.parameter, value,
                           f"a value at which mesh {mesh} turns (mesh frequency {w!r})")
     period = 2 * math.pi / w
     steps = max(int(settings.steps_per_period), int(math.ceil(period / settings.max_dt - 1e-9)))
     dt = period / steps
-    rec = rk4(dt, dt)
+    rec = _rk4(model, settings, value, dt, dt)
     state = _start_state(rec, spec, carried, w)
     if carried is None and settings.rigid_start:
         _scale_to_speed_drive(model, state)
     if settings.transient_periods > 0:
         # samples once per mesh period only: the transient is dropped
-        skip = rk4(dt, period)
+        skip = _rk4(model, settings, value, dt, period)
         skip.advance(state, settings.transient_periods * period)
     teeth = spec.mesh(mesh).teeth_pinion if spec.mesh(mesh).phase_dof is not None else 1.0
     ms, win, recorded = _record_until_converged(rec, state, settings, mesh, period, dt, teeth)
+    return _point_result(value, w, ms, win, recorded, keep_dte), (state, w)
+
+
+def _point_model(data: ModelData, source: str, settings: SweepSettings, value: float) -> CompiledModel:
+    """The model at this point: the settings' overrides, the swept parameter at ``value`` and the linked
+    parameters interpolated at it."""
+    values: dict[str, object] = dict(settings.overrides)
+    values[settings.parameter] = float(value)
+    for path, xs, ys in settings.linked:
+        values[path] = float(np.interp(float(value), xs, ys))
+    return compiled_with(data, source, values)
+
+
+def _rk4(model: CompiledModel, settings: SweepSettings, value: float, dt: float, sample_period: float) -> Simulator:
+    """An RK4 Simulator of step ``dt``: the sweep picks its step per forcing period; the registry checks it
+    (and the delay history)."""
+    from gear_dynamics.model import Simulator
+    from gear_dynamics.model.solvers import solver_for
+    solver, sample = solver_for(model, {"method": "rk4", "dt": dt, "sample_period": sample_period},
+                                source=f"sweep at {settings.parameter} = {float(value):.9g}")
+    return Simulator(model, solver, sample_period=sample)
+
+
+def _spun_up(model: CompiledModel, settings: SweepSettings, value: float) -> SimState:
+    """A model that starts at rest (torque-driven, no initial speed) spun up with its own step, for as
+    many of its own mesh periods as the transient: a state with a mesh period."""
+    dt0 = float(model.spec.solver["dt"])
+    n0 = int(model.spec.solver.get("steps_per_mesh_period") or settings.steps_per_period)
+    spin = _rk4(model, settings, value, dt0, dt0 * n0)
+    first = spin.initial_state()
+    spin.advance(first, max(1, settings.transient_periods) * n0 * dt0)
+    return first
+
+
+def _point_result(value: float, w: float, ms: MeshSamples, win: WindowAnalysis, recorded: int,
+                  keep_dte: bool) -> PointResult:
+    """The point's PointResult (direction and index 0: the sweep sets them) from its recording's samples
+    and analysis."""
     contact = ms.contact
     n = max(len(contact), 1)
     speed = float(np.mean(np.abs(ms.pinion_speed))) if np.all(np.isfinite(ms.pinion_speed)) else math.nan
-    result = PointResult(0, 0, float(value), float(w), speed, np.asarray(win.section_dte, float),
-                         float(ms.dte.max()), float(ms.dte.min()), float(ms.dte.mean()), float(ms.dte.std()),
-                         (float(np.sum(contact > 0)) / n, float(np.sum(contact == 0)) / n,
-                          float(np.sum(contact < 0)) / n),
-                         int(win.poincare_period), float(win.zero_one_test_k), float(win.largest_lyapunov_exponent),
-                         int(win.contact_regime), int(win.verdict), win.verdict_reason,
-                         ms.dte.copy() if keep_dte else None, recorded, int(win.section_sample_count),
-                         float(win.zero_one_test_k_half), float(win.largest_lyapunov_exponent_half),
-                         int(win.poincare_period_half))
-    return result, (state, w)
+    return PointResult(0, 0, float(value), float(w), speed, np.asarray(win.section_dte, float),
+                       float(ms.dte.max()), float(ms.dte.min()), float(ms.dte.mean()), float(ms.dte.std()),
+                       (float(np.sum(contact > 0)) / n, float(np.sum(contact == 0)) / n,
+                        float(np.sum(contact < 0)) / n),
+                       int(win.poincare_period), float(win.zero_one_test_k), float(win.largest_lyapunov_exponent),
+                       int(win.contact_regime), int(win.verdict), win.verdict_reason,
+                       ms.dte.copy() if keep_dte else None, recorded, int(win.section_sample_count),
+                       float(win.zero_one_test_k_half), float(win.largest_lyapunov_exponent_half),
+                       int(win.poincare_period_half))
 
 
 def _record_until_converged(rec: Simulator, state: SimState, settings: SweepSettings, mesh: str, period: float,

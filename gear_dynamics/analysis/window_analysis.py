@@ -41,15 +41,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from gear_dynamics.analysis.contact_regime import REGIME_UNKNOWN, ContactRegime, contact_regime
 from gear_dynamics.analysis.convergence import ZERO_ONE_C_COUNT, Convergence, check_convergence
-from gear_dynamics.analysis.order_spectrum import DOMINANT_COUNT, order_spectrum
+from gear_dynamics.analysis.order_spectrum import DOMINANT_COUNT, OrderSpectrum, order_spectrum
 from gear_dynamics.analysis.poincare import PoincareSection, poincare_section
-from gear_dynamics.analysis.statistics import window_statistics
+from gear_dynamics.analysis.statistics import WindowStatistics, window_statistics
 
 VERDICT_UNKNOWN, VERDICT_STABLE, VERDICT_UNSTABLE = 0, 1, 2     # = MeshAnalysis.VERDICT_*
 SEVERITY_OK, SEVERITY_WARN, SEVERITY_ERROR = 0, 1, 2             # = diagnostic_msgs levels
@@ -149,26 +150,21 @@ def analyze_window(dte: npt.ArrayLike, dte_rate: npt.ArrayLike, mesh_force: npt.
     section (stream_analysis.StreamAnalysis: the section samples since the speed settled); default:
     check_convergence of the window's newest ``section_points_max`` section samples.
     """
-    arrays = [np.asarray(a, float) for a in (dte, dte_rate, mesh_force, pinion_speed, mesh_phase)]
-    dte, rate, force, speed, phase = arrays
-    contact = np.asarray(contact_state)
-    n = len(dte)
-    if any(len(a) != n for a in arrays) or len(contact) != n:
-        raise ValueError("window arrays differ in length: " + ", ".join(str(len(a)) for a in (*arrays, contact)))
+    w = _window_arrays(dte, dte_rate, mesh_force, pinion_speed, mesh_phase, contact_state)
+    n = len(w.dte)
     duration = n * sample_period
-    regime = contact_regime(contact)
+    regime = contact_regime(w.contact)
     if n < MIN_SAMPLES:
         return _nan_window(n, duration, f"not enough samples ({n} < {MIN_SAMPLES})", regime)
-    finite = [np.all(np.isfinite(a)) for a in (dte, rate, force, phase)]
-    if not all(finite):
+    if not all([np.all(np.isfinite(a)) for a in (w.dte, w.rate, w.force, w.phase)]):
         return _nan_window(n, duration, "non-finite samples in the window", regime)
 
-    st = window_statistics(dte, force, speed, phase, sample_period, pinion_teeth)
-    spec = order_spectrum(dte, phase, sample_period, st.pinion_teeth if math.isfinite(st.pinion_teeth) else 1.0,
-                          n_dominant, rate=rate)
-    sec = poincare_section(phase, dte, rate, sample_period, poincare_phase)
-    cycles = abs(phase[-1] - phase[0]) / (2 * math.pi)
-    speed_change = relative_speed_change(phase, sample_period)
+    st = window_statistics(w.dte, w.force, w.speed, w.phase, sample_period, pinion_teeth)
+    spec = order_spectrum(w.dte, w.phase, sample_period, st.pinion_teeth if math.isfinite(st.pinion_teeth) else 1.0,
+                          n_dominant, rate=w.rate)
+    sec = poincare_section(w.phase, w.dte, w.rate, sample_period, poincare_phase)
+    cycles = abs(w.phase[-1] - w.phase[0]) / (2 * math.pi)
+    speed_change = relative_speed_change(w.phase, sample_period)
     # the period is read off the section's DTE: Hermite-interpolated it is accurate to ~1e-3 of the
     # spread at the suite's 5e-5 s sampling, where the linearly interpolated rate, which turns within
     # a fraction of a sample at an impact, is off by ~9 % (amt_two_speed at 1950 rpm, docs/analysis.md)
@@ -176,29 +172,64 @@ def analyze_window(dte: npt.ArrayLike, dte_rate: npt.ArrayLike, mesh_force: npt.
     cycle = 1.0 / f_mesh if f_mesh > 0 else math.nan
     chaos = True if chaos_indicators_always else None
     if indicators is None:
-        conv = check_convergence(sec.dte[-section_points_max:], float(np.ptp(dte)), cycle, chaos, zero_one_c_count)
+        conv = check_convergence(sec.dte[-section_points_max:], float(np.ptp(w.dte)), cycle, chaos, zero_one_c_count)
     else:
-        conv = indicators(sec, float(np.ptp(dte)), cycle, chaos)
-    period, k, lam = conv.full.period, conv.full.k, conv.full.exponent
-
-    lines = (spec.line_fraction, _newest_half_line_fraction(dte, rate, phase, sample_period, st.pinion_teeth,
+        conv = indicators(sec, float(np.ptp(w.dte)), cycle, chaos)
+    lines = (spec.line_fraction, _newest_half_line_fraction(w.dte, w.rate, w.phase, sample_period, st.pinion_teeth,
                                                              n_dominant)
-             if period == 0 and spec.line_fraction < LINE_FRACTION_MIN else math.nan)
-    verdict, severity, reason = classify(cycles, conv, lines, regime, speed_change, settled_s)
+             if conv.full.period == 0 and spec.line_fraction < LINE_FRACTION_MIN else math.nan)
+    verdict = _Verdict(*classify(cycles, conv, lines, regime, speed_change, settled_s))
+    return _window_analysis(duration, n, st, spec, sec, conv, regime, verdict)
+
+
+class _WindowArrays(NamedTuple):
+    """analyze_window's arrays, as float arrays of one length (contact states as given)."""
+    dte: npt.NDArray[np.float64]
+    rate: npt.NDArray[np.float64]
+    force: npt.NDArray[np.float64]
+    speed: npt.NDArray[np.float64]
+    phase: npt.NDArray[np.float64]
+    contact: np.ndarray
+
+
+def _window_arrays(dte: npt.ArrayLike, dte_rate: npt.ArrayLike, mesh_force: npt.ArrayLike,
+                   pinion_speed: npt.ArrayLike, mesh_phase: npt.ArrayLike,
+                   contact_state: npt.ArrayLike) -> _WindowArrays:
+    """The window's arrays as arrays; a ValueError naming their lengths when they differ."""
+    arrays = [np.asarray(a, float) for a in (dte, dte_rate, mesh_force, pinion_speed, mesh_phase)]
+    contact = np.asarray(contact_state)
+    n = len(arrays[0])
+    if any(len(a) != n for a in arrays) or len(contact) != n:
+        raise ValueError("window arrays differ in length: " + ", ".join(str(len(a)) for a in (*arrays, contact)))
+    x, rate, force, speed, phase = arrays
+    return _WindowArrays(x, rate, force, speed, phase, contact)
+
+
+class _Verdict(NamedTuple):
+    """classify's (verdict, severity, reason)."""
+    verdict: int
+    severity: int
+    reason: str
+
+
+def _window_analysis(duration: float, n: int, st: WindowStatistics, spec: OrderSpectrum, sec: PoincareSection,
+                     conv: Convergence, regime: ContactRegime, v: _Verdict) -> WindowAnalysis:
+    """The WindowAnalysis of a window that had enough finite samples, from its indicators and verdict."""
     return WindowAnalysis(window_duration=duration, sample_count=n, dte_mean=st.dte_mean, dte_rms=st.dte_rms,
                           dte_peak_to_peak=st.dte_peak_to_peak, mesh_force_mean=st.mesh_force_mean,
                           mesh_force_rms=st.mesh_force_rms, mesh_force_max=st.mesh_force_max,
                           pinion_speed_mean=st.pinion_speed_mean, mesh_frequency=st.mesh_frequency,
                           dominant_orders=spec.dominant_orders, dominant_frequencies=spec.dominant_frequencies,
-                          dominant_amplitudes=spec.dominant_amplitudes, largest_lyapunov_exponent=lam,
-                          zero_one_test_k=k, poincare_period=int(period), section_sample_count=conv.full.samples,
+                          dominant_amplitudes=spec.dominant_amplitudes,
+                          largest_lyapunov_exponent=conv.full.exponent, zero_one_test_k=conv.full.k,
+                          poincare_period=int(conv.full.period), section_sample_count=conv.full.samples,
                           zero_one_test_k_half=conv.half.k, largest_lyapunov_exponent_half=conv.half.exponent,
                           poincare_period_half=conv.half.period, converged=conv.converged,
                           contact_regime=regime.regime, separated_fraction=regime.separated_fraction,
                           back_side_fraction=regime.back_side_fraction, pinion_teeth=st.pinion_teeth,
                           line_fraction=spec.line_fraction, section_dte=sec.dte, section_dte_rate=sec.dte_rate,
-                          verdict=verdict, verdict_reason=reason, severity=severity, window_verdict=verdict,
-                          verdict_sample_count=conv.full.samples if verdict != VERDICT_UNKNOWN else 0)
+                          verdict=v.verdict, verdict_reason=v.reason, severity=v.severity, window_verdict=v.verdict,
+                          verdict_sample_count=conv.full.samples if v.verdict != VERDICT_UNKNOWN else 0)
 
 
 def _newest_half_line_fraction(dte: npt.NDArray[np.float64], rate: npt.NDArray[np.float64],
