@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -177,6 +178,30 @@ def paper_form(p: PrimaryResonance, a: npt.ArrayLike, sigma: npt.ArrayLike) -> n
     return (a * p.zeta * c - W1) ** 2 + (a * sigma - W2) ** 2 - W3 ** 2
 
 
+class DdeGrid(NamedTuple):
+    """integrate_dde's time grid: the step, the delays in steps (0: no delay), the steps in all and recorded."""
+    h: float
+    lag_d: int
+    lag_v: int
+    n_total: int
+    n_rec: int
+
+
+def _dde_grid(p: PrimaryResonance, omega: float, transient_periods: int, record_periods: int,
+              steps_per_period: int) -> DdeGrid:
+    """A step near T / steps_per_period that makes the displacement delay (else the velocity delay) a whole
+    number of steps; the other delay rounded to the nearest step."""
+    T = 2 * math.pi / omega
+    h = T / steps_per_period
+    tau_ref = p.tau_d if p.tau_d > 0 else p.tau_v
+    if tau_ref > 0:
+        h = tau_ref / max(1, round(tau_ref / h))
+    lag_d = max(1, round(p.tau_d / h)) if p.tau_d > 0 else 0
+    lag_v = max(1, round(p.tau_v / h)) if p.tau_v > 0 else 0
+    return DdeGrid(h, lag_d, lag_v, int(math.ceil((transient_periods + record_periods) * T / h)),
+                   int(math.ceil(record_periods * T / h)))
+
+
 def integrate_dde(p: PrimaryResonance, omega: float, *, transient_periods: int = 200, record_periods: int = 40,
                   steps_per_period: int = 128, x0: float | None = None) -> tuple[float, float]:
     """Direct integration of the delayed equation at frequency omega; (amplitude, mean) of x afterwards.
@@ -187,15 +212,7 @@ def integrate_dde(p: PrimaryResonance, omega: float, *, transient_periods: int =
     The delayed values at the half steps come from cubic Hermite interpolation of the stored
     x, x', x''. The history before t = 0 is the constant x0 (default: the static deflection).
     """
-    T = 2 * math.pi / omega
-    h = T / steps_per_period
-    tau_ref = p.tau_d if p.tau_d > 0 else p.tau_v
-    if tau_ref > 0:
-        h = tau_ref / max(1, round(tau_ref / h))
-    lag_d = max(1, round(p.tau_d / h)) if p.tau_d > 0 else 0
-    lag_v = max(1, round(p.tau_v / h)) if p.tau_v > 0 else 0
-    n_total = int(math.ceil((transient_periods + record_periods) * T / h))
-    n_rec = int(math.ceil(record_periods * T / h))
+    h, lag_d, lag_v, n_total, n_rec = _dde_grid(p, omega, transient_periods, record_periods, steps_per_period)
     c = p.cos_alpha
     xh = p.static_deflection() if x0 is None else float(x0)
     X, V, A = np.empty(n_total + 1), np.empty(n_total + 1), np.empty(n_total + 1)

@@ -260,10 +260,7 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     EFFECTIVE delays. ``nodes``: Chebyshev nodes of the two histories (default: from the band,
     see the module doc).
     """
-    for name in ("displacement_gain", "velocity_gain", "displacement_delay", "velocity_delay"):
-        v = getattr(setting, name)
-        if not math.isfinite(v) or (name.endswith("delay") and v < 0):
-            raise ValueError(f"{name} = {v!r}: expected a finite number" + (" >= 0" if name.endswith("delay") else ""))
+    _check_setting(setting)
     c = np.asarray(c, float)
     loop = _reduce(lin, c)
     w_open = np.sqrt(np.clip(linalg.eigh(loop.K, loop.M, eigvals_only=True), 0.0, None))
@@ -273,9 +270,7 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     ol = complex(open_loop[np.argmax(open_loop.real)]) if open_loop.size else complex(-math.inf)
     # the band also covers the open-loop rightmost mode, so the reported rightmost root is resolved
     band = max(_band(loop, setting, w_top), 1.2 * abs(ol.imag))
-    pairs = ((setting.displacement_gain, setting.displacement_delay), (setting.velocity_gain, setting.velocity_delay))
-    wanted = tuple(0 if (g == 0.0 or T == 0.0) else max(MIN_NODES, math.ceil(NODES_PER_RADIAN * band * T) + MIN_NODES)
-                   for g, T in pairs)
+    wanted = _wanted_nodes(setting, band)
     if nodes is None:
         nodes = (min(MAX_NODES, wanted[0]), min(MAX_NODES, wanted[1]))
     resolved = all(n >= w for n, w in zip(nodes, wanted))
@@ -288,6 +283,34 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
     # candidates: the rightmost discretised eigenvalues inside the resolved band
     mu = mu[(mu.imag >= -1e-9 * max(1.0, band)) & (np.abs(mu.imag) <= 1.05 * band)]
     mu = _drop_fixed_zeros(mu[np.argsort(-mu.real)], loop, w_open)[:n_refine]
+    roots, unrefined = _refined_roots(loop, setting, mu)
+    rightmost = complex(roots[0]) if roots.size else complex(-math.inf)
+    stable = bool(rightmost.real < 0.0 and (resolved or independent))
+    return StabilityPrediction(stable=stable, resolved=resolved, delay_independent=independent,
+                               rightmost=rightmost, roots=roots, open_loop_rightmost=complex(ol.real, abs(ol.imag)),
+                               band=band, nodes=(nodes[0], nodes[1]),
+                               rigid_modes_excluded=loop.rigid + loop.fixed_zero, unrefined=unrefined, setting=setting)
+
+
+def _check_setting(setting: LoopSetting) -> None:
+    """A ValueError unless the gains are finite and the delays finite and >= 0."""
+    for name in ("displacement_gain", "velocity_gain", "displacement_delay", "velocity_delay"):
+        v = getattr(setting, name)
+        if not math.isfinite(v) or (name.endswith("delay") and v < 0):
+            raise ValueError(f"{name} = {v!r}: expected a finite number" + (" >= 0" if name.endswith("delay") else ""))
+
+
+def _wanted_nodes(setting: LoopSetting, band: float) -> tuple[int, ...]:
+    """Chebyshev nodes each history needs to resolve roots up to ``band`` rad/s (0 for a loop term that is off
+    or undelayed)."""
+    pairs = ((setting.displacement_gain, setting.displacement_delay), (setting.velocity_gain, setting.velocity_delay))
+    return tuple(0 if (g == 0.0 or T == 0.0) else max(MIN_NODES, math.ceil(NODES_PER_RADIAN * band * T) + MIN_NODES)
+                 for g, T in pairs)
+
+
+def _refined_roots(loop: _Loop, setting: LoopSetting, mu: np.ndarray) -> tuple[np.ndarray, int]:
+    """The discretised eigenvalues ``mu`` refined by Newton on det Delta (upper half plane, duplicates merged,
+    rightmost first), and how many kept their discretised value (Newton failed or wandered off)."""
     found: list[complex] = []
     unrefined = 0
     t_max = max(setting.displacement_delay, setting.velocity_delay)
@@ -302,13 +325,7 @@ def predict(lin: LinearModel, c: np.ndarray, setting: LoopSetting, nodes: tuple[
         r = complex(r.real, abs(r.imag))
         if not any(abs(r - q) <= 1e-8 * max(1.0, abs(r)) for q in found):
             found.append(r)
-    roots = np.array(sorted(found, key=lambda z: -z.real))
-    rightmost = complex(roots[0]) if roots.size else complex(-math.inf)
-    stable = bool(rightmost.real < 0.0 and (resolved or independent))
-    return StabilityPrediction(stable=stable, resolved=resolved, delay_independent=independent,
-                               rightmost=rightmost, roots=roots, open_loop_rightmost=complex(ol.real, abs(ol.imag)),
-                               band=band, nodes=(nodes[0], nodes[1]),
-                               rigid_modes_excluded=loop.rigid + loop.fixed_zero, unrefined=unrefined, setting=setting)
+    return np.array(sorted(found, key=lambda z: -z.real)), unrefined
 
 
 # ----------------------------------------------------------------------------- a model's loop
