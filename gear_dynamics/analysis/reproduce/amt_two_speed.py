@@ -9,7 +9,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, TypedDict
+from typing import TYPE_CHECKING, NamedTuple, TypedDict
 
 import numpy as np
 
@@ -276,95 +276,141 @@ class AmtStudy:
     shaft_rows: list[tuple[float, list[Peak], list[tuple[float, float]], np.ndarray]]
 
 
-def _measure(out: Path, client: Client | None, progress: bool, quick: bool) -> AmtStudy:
-    data, source = model_data("amt_two_speed")
-    bodies = {b["name"]: b for b in data["bodies"]}
-    first = data["meshes"][0]
-    i_m, i_4 = float(bodies["input"]["inertia"]), float(bodies["gear4"]["inertia"])
-    r1, r4 = float(bodies["gear1"]["base_radius"]), float(bodies["gear4"]["base_radius"])
-    b, z1 = float(first["backlash_half"]), int(first["teeth_pinion"])
-    k01, c01 = float(first["stiffness"]["mean"]), float(first["damping"]["coefficient"])
-    xi0 = 0.08                                    # the model file's damping is 2 xi sqrt(...) with xi = 0.08
+SPEED_DRIVEN: Overrides = (("drives[motor].mode", "speed"),)
+MAX_DT = 1e-5                 # RK4 step bound, s: the 17.7 kHz axial mode needs RK4 dt < 2.5e-5 s
+XI0 = 0.08                    # the model file's damping is 2 xi sqrt(...) with xi = 0.08
 
-    def w0(k: float) -> float:
+
+class UyCurve(NamedTuple):
+    """One direction of a sweep by omega (increasing): omega, max and min U = DTE / b, the points."""
+    om: np.ndarray
+    u_max: np.ndarray
+    u_min: np.ndarray
+    points: list[PointResult]
+
+
+@dataclass(frozen=True)
+class AmtSweeps:
+    """The model file's pair 1-4 and the motor-speed sweeps ``_measure`` runs over the paper's omega axis
+    (omega = z1 w_m / w0)."""
+    data: ModelData
+    source: str
+    client: Client | None
+    progress: bool
+    omegas: np.ndarray                  # the base sweep's omega grid
+    inertias: tuple[float, float]       # input, gear4, kg m^2
+    base_radii: tuple[float, float]     # gear1, gear4, m
+    b: float                            # pair 1-4's half backlash, m
+    z1: int
+    k01: float                          # pair 1-4's mean mesh stiffness, N/m
+    c01: float                          # its damping coefficient, N s/m
+
+    @classmethod
+    def of(cls, data: ModelData, source: str, client: Client | None, progress: bool,
+           omegas: np.ndarray) -> AmtSweeps:
+        bodies = {b["name"]: b for b in data["bodies"]}
+        first = data["meshes"][0]
+        return cls(data, source, client, progress, omegas,
+                   (float(bodies["input"]["inertia"]), float(bodies["gear4"]["inertia"])),
+                   (float(bodies["gear1"]["base_radius"]), float(bodies["gear4"]["base_radius"])),
+                   float(first["backlash_half"]), int(first["teeth_pinion"]),
+                   float(first["stiffness"]["mean"]), float(first["damping"]["coefficient"]))
+
+    def w0(self, k: float) -> float:
         """The paper's reference frequency sqrt(k01 / m_e) (m_e of its damping formula), rad/s."""
+        (i_m, i_4), (r1, r4) = self.inertias, self.base_radii
         return math.sqrt(k * (r1 ** 2 / i_m + r4 ** 2 / i_4))
 
-    def motor(omegas: Iterable[float], k: float) -> tuple[float, ...]:
-        return tuple(float(o) * w0(k) / z1 for o in omegas)
+    def motor(self, omegas: Iterable[float], k: float) -> tuple[float, ...]:
+        """The motor speeds (rad/s) of the paper's omegas at pair 1-4's stiffness k."""
+        return tuple(float(o) * self.w0(k) / self.z1 for o in omegas)
 
-    speed: Overrides = (("drives[motor].mode", "speed"),)
-    max_dt = 1e-5                                 # the 17.7 kHz axial mode needs RK4 dt < 2.5e-5 s
-    from gear_dynamics.analysis.sweep import plot_bifurcation
-    step = 0.05 if quick else 0.02
-    omegas = np.round(np.arange(0.10, 1.0 + 1e-9, step), 4)
-
-    def sweep(k: float, xi: float, direction: str = "forward", mesh: str | None = None,
+    def sweep(self, k: float, xi: float, direction: str = "forward", mesh: str | None = None,
               values: Iterable[float] | None = None, carry: bool = True, shafts: float = 1.0,
               variant: Overrides = NO_DRAG, max_record: int = 0) -> SweepResult:
-        vals = motor(omegas if values is None else values, k)
-        ov: Overrides = speed + variant + (("meshes[first].stiffness.mean", k),
-                                ("meshes[first].damping.coefficient", c01 * xi / xi0 * math.sqrt(k / k01)))
-        ov += _shafts_scaled(data, shafts) if shafts != 1.0 else ()
+        """The motor-speed sweep over ``values`` (default the base grid), pair 1-4 at stiffness k, damping
+        ratio xi, every shaft matrix scaled by ``shafts``."""
+        vals = self.motor(self.omegas if values is None else values, k)
+        ov: Overrides = SPEED_DRIVEN + variant + (
+            ("meshes[first].stiffness.mean", k),
+            ("meshes[first].damping.coefficient", self.c01 * xi / XI0 * math.sqrt(k / self.k01)))
+        ov += _shafts_scaled(self.data, shafts) if shafts != 1.0 else ()
         st = SweepSettings("drives[motor].value", vals, direction, carry, 300, 100, 64, mesh=mesh, overrides=ov,
-                           max_dt=max_dt, max_record_periods=max_record)
-        return run_sweep(data, source, st, client=client, progress=progress)
+                           max_dt=MAX_DT, max_record_periods=max_record)
+        return run_sweep(self.data, self.source, st, client=self.client, progress=self.progress)
 
-    def u_y(res: SweepResult, sign: int, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[PointResult]]:
+    def u_y(self, res: SweepResult, sign: int, k: float) -> UyCurve:
+        """Direction ``sign`` of a sweep at stiffness k by omega."""
         pts = sorted(res.direction(sign), key=lambda p: p.value)
-        om = np.array([p.value * z1 / w0(k) for p in pts])
-        return om, np.array([p.dte_max / b for p in pts]), np.array([p.dte_min / b for p in pts]), pts
+        om = np.array([p.value * self.z1 / self.w0(k) for p in pts])
+        return UyCurve(om, np.array([p.dte_max / self.b for p in pts]), np.array([p.dte_min / self.b for p in pts]),
+                       pts)
 
-    def uy2(variant: Overrides = NO_DRAG, shafts: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                                       list[PointResult]]:
-        return u_y(sweep(k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False, variant=variant,
-                         shafts=shafts), 1, k01)
+    def uy2(self, variant: Overrides = NO_DRAG, shafts: float = 1.0) -> UyCurve:
+        """Pair 2-3 (U_y2) at the paper's omegas, independent points."""
+        return self.u_y(self.sweep(self.k01, 0.08, mesh="second", values=tuple(AMT_PAPER_UY2), carry=False,
+                                   variant=variant, shafts=shafts), 1, self.k01)
 
+
+def _separated(p: PointResult) -> bool:
+    """The point's pair left its drive flank (separated or on the back flank) some of the time."""
+    return p.contact_fraction[1] + p.contact_fraction[2] > 0
+
+
+def _measure(out: Path, client: Client | None, progress: bool, quick: bool) -> AmtStudy:
+    from gear_dynamics.analysis.sweep import plot_bifurcation
+    data, source = model_data("amt_two_speed")
+    step = 0.05 if quick else 0.02
+    s = AmtSweeps.of(data, source, client, progress, np.round(np.arange(0.10, 1.0 + 1e-9, step), 4))
+    k01 = s.k01
     drag = float(next(ld for ld in data["loads"] if ld["name"] == "idler_drag")["C0"])
-    cb = math.cos(math.radians(float(data["meshes"][1]["helix_angle_deg"])))
-    e_te = float(data["meshes"][1]["transmission_error"]["harmonics"][0]["amplitude"])
-    base = sweep(k01, 0.08, "both", max_record=MAX_RECORD_PERIODS)
-    plot_bifurcation(base, out / "amt_two_speed_first.png", xscale=z1 / w0(k01), xlabel="omega = z1 w_m / w0",
+    base = s.sweep(k01, 0.08, "both", max_record=MAX_RECORD_PERIODS)
+    plot_bifurcation(base, out / "amt_two_speed_first.png", xscale=s.z1 / s.w0(k01), xlabel="omega = z1 w_m / w0",
                      title="amt_two_speed: loaded pair (first), DTE (m) over omega, up and down")
-    om, _, _, pts = u_y(base, 1, k01)
-    omd, _, _, ptsd = u_y(base, -1, k01)
-
+    up, down = s.u_y(base, 1, k01), s.u_y(base, -1, k01)
+    pts, ptsd = up.points, down.points
     # peak table: xi and k01 variants (forward sweeps)
     peak_rows: list[tuple[float, float, list[Peak], list[Peak]]] = []
     for (xi, k), paper in AMT_PAPER_PEAKS.items():
-        o, mx, _, _ = u_y(base if (xi, k) == (0.08, k01) else sweep(k, xi), 1, k)
-        peak_rows.append((xi, k, paper, _peaks(o, mx)))
-
+        c = s.u_y(base if (xi, k) == (0.08, k01) else s.sweep(k, xi), 1, k)
+        peak_rows.append((xi, k, paper, _peaks(c.om, c.u_max)))
     # grazing: the first omega where the loaded pair leaves its flank, fine steps
     fine = np.round(np.arange(0.150, 0.180 + 1e-9, 0.003 if quick else 0.0015), 4)
-    of, _, _, pf = u_y(sweep(k01, 0.08, values=fine), 1, k01)
-    lost = [o for o, p in zip(of, pf) if p.contact_fraction[1] + p.contact_fraction[2] > 0]
-
+    g = s.u_y(s.sweep(k01, 0.08, values=fine), 1, k01)
+    lost = [o for o, p in zip(g.om, g.points) if _separated(p)]
     # the loaded pair's peaks with the consistent axial error
-    o_c, mx_c, _, _ = u_y(sweep(k01, 0.08, variant=NO_DRAG + CONSISTENT), 1, k01)
-
+    consistent = s.u_y(s.sweep(k01, 0.08, variant=NO_DRAG + CONSISTENT), 1, k01)
     # unloaded pair's U_y2 maxima, the paper's model and the variants
     uy2_variants: list[tuple[str, np.ndarray, list[float]]] = []
     for label, variant in UY2_VARIANTS:
-        o2, m2v, _, p2v = uy2(variant=variant)
-        uy2_variants.append((label.format(drag=drag), m2v, [p.contact_fraction[1] for p in p2v]))
+        v2 = s.uy2(variant=variant)
+        uy2_variants.append((label.format(drag=drag), v2.u_max, [p.contact_fraction[1] for p in v2.points]))
     m2 = uy2_variants[0][1]
-
-    # the chosen shafts: every shaft's stiffness and damping matrix scaled (the paper gives no shaft data)
-    shaft_rows: list[tuple[float, list[Peak], list[tuple[float, float]], np.ndarray]] = []
-    for f in SHAFT_FACTORS:
-        o, mx, _, pf = u_y(base if f == 1.0 else sweep(k01, 0.08, shafts=f), 1, k01)
-        lost_f = bands(o, [p.contact_fraction[1] + p.contact_fraction[2] > 0 for p in pf])
-        shaft_rows.append((f, _peaks(o, mx), lost_f, m2 if f == 1.0 else uy2(shafts=f)[1]))
+    shaft_rows = _shaft_rows(s, base, m2)
     return AmtStudy(
-        quick=quick, w0=w0(k01), b=b, k01=k01, drag=drag, cb=cb, e_te=e_te, omegas=omegas, step=step, max_dt=max_dt,
-        om=om, omd=omd, separated_up=[p.contact_fraction[1] + p.contact_fraction[2] > 0 for p in pts],
+        quick=quick, w0=s.w0(k01), b=s.b, k01=k01, drag=drag,
+        cb=math.cos(math.radians(float(data["meshes"][1]["helix_angle_deg"]))),
+        e_te=float(data["meshes"][1]["transmission_error"]["harmonics"][0]["amplitude"]), omegas=s.omegas,
+        step=step, max_dt=MAX_DT, om=up.om, omd=down.om, separated_up=[_separated(p) for p in pts],
         chaos_up=[p.verdict == 2 for p in pts], chaos_down=[p.verdict == 2 for p in ptsd],
         unknown_up=[p.verdict == 0 for p in pts], unknown_down=[p.verdict == 0 for p in ptsd],
         longest=max(p.record_periods for p in pts + ptsd), periods=sorted({p.period for p in pts}),
         peak_rows=peak_rows, fine=fine, graze_at=f"{lost[0]:.4f}" if lost else f"none in {fine[0]:.3f}-{fine[-1]:.3f}",
-        peaks_consistent=_peaks(o_c, mx_c), uy2_variants=uy2_variants, o2=o2, m2=m2,
-        idler=_uy2_idler_start(data, source, motor(tuple(AMT_PAPER_UY2), k01), speed, max_dt), shaft_rows=shaft_rows)
+        peaks_consistent=_peaks(consistent.om, consistent.u_max), uy2_variants=uy2_variants, o2=v2.om, m2=m2,
+        idler=_uy2_idler_start(data, source, s.motor(tuple(AMT_PAPER_UY2), k01), SPEED_DRIVEN, MAX_DT),
+        shaft_rows=shaft_rows)
+
+
+def _shaft_rows(s: AmtSweeps, base: SweepResult,
+                m2: np.ndarray) -> list[tuple[float, list[Peak], list[tuple[float, float]], np.ndarray]]:
+    """The chosen shafts: every shaft's stiffness and damping matrix scaled by SHAFT_FACTORS (the paper gives
+    no shaft data); per factor pair 1-4's peaks, its contact-loss bands and max U_y2."""
+    rows: list[tuple[float, list[Peak], list[tuple[float, float]], np.ndarray]] = []
+    for f in SHAFT_FACTORS:
+        c = s.u_y(base if f == 1.0 else s.sweep(s.k01, 0.08, shafts=f), 1, s.k01)
+        lost_f = bands(c.om, [_separated(p) for p in c.points])
+        rows.append((f, _peaks(c.om, c.u_max), lost_f, m2 if f == 1.0 else s.uy2(shafts=f).u_max))
+    return rows
 
 
 def _pulled_back(fit: IdlerFit) -> str:

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from distributed import Client
 
     from gear_dynamics.analysis.continuation import Branch
+    from gear_dynamics.analysis.floquet import ModelFlow
     from gear_dynamics.analysis.reproduce.hypoid_fit import BandFit
     from gear_dynamics.model.road_load import Vehicle
 
@@ -256,32 +257,45 @@ def _hypoid_continuation(data: ModelData, source: str, vehicle: Vehicle, zeta: f
         except ContinuationError as err:
             sides[key] = {"error": str(err)}
             continue
-        rng = np.array([flow.dte_range(q.x, q.p) for q in br.points])
-        v = np.interp(br.p, torque, kmh)
-        st = br.stable
-        ssi = rng[:, 1] < b                                     # the orbit leaves the drive flank
-        sides[key] = {"branch": br, "kmh": v, "dte_max_um": 1e6 * rng[:, 0], "dte_min_um": 1e6 * rng[:, 1],
-                      "stable": st, "ssi": ssi,
-                      "bifurcations": [(bf.kind, float(np.interp(bf.p, torque, kmh))) for bf in br.bifurcations],
-                      "end_kmh": float(v[-1])}
+        sides[key] = _continued_side(flow, br, torque, kmh, b)
     up, down = sides["up"], sides["down"]
-    # the no-impact branch, followed up, holds to its last orbit before the first impacting or
-    # unstable one; the impacting branch, followed down, is stable down to its slowest stable orbit
-    ni_end: float | None = None
-    ssi_low: float | None = None
+    ni_end, ssi_low = _no_impact_end(up), _impacting_low(down)
     band: tuple[float, float] | None = None
-    if "kmh" in up:
-        lost = np.flatnonzero(up["ssi"] | ~up["stable"])
-        if not len(lost):
-            ni_end = float(up["kmh"].max())
-        elif lost[0] > 0:
-            ni_end = float(up["kmh"][lost[0] - 1])
-    if "kmh" in down and np.any(down["stable"] & down["ssi"]):
-        ssi_low = float(down["kmh"][down["stable"] & down["ssi"]].min())
     if ni_end is not None and ssi_low is not None and ssi_low < ni_end:
         band = (round(ssi_low, 1), round(ni_end, 1))
     return {"state": list(flow.state_names), "up": up, "down": down, "ni_end": ni_end, "ssi_low": ssi_low,
             "coexisting": band}
+
+
+def _continued_side(flow: ModelFlow, br: Branch, torque: npt.NDArray[np.float64], kmh: npt.NDArray[np.float64],
+                    b: float) -> ContinuedSide:
+    """A followed branch's rows: speed (km/h, from the pinion torque), DTE range, stability, impacts."""
+    rng = np.array([flow.dte_range(q.x, q.p) for q in br.points])
+    v = np.interp(br.p, torque, kmh)
+    ssi = rng[:, 1] < b                                     # the orbit leaves the drive flank
+    return {"branch": br, "kmh": v, "dte_max_um": 1e6 * rng[:, 0], "dte_min_um": 1e6 * rng[:, 1],
+            "stable": br.stable, "ssi": ssi,
+            "bifurcations": [(bf.kind, float(np.interp(bf.p, torque, kmh))) for bf in br.bifurcations],
+            "end_kmh": float(v[-1])}
+
+
+# the no-impact branch, followed up, holds to its last orbit before the first impacting or
+# unstable one; the impacting branch, followed down, is stable down to its slowest stable orbit
+def _no_impact_end(up: ContinuedSide | FailedSide) -> float | None:
+    """The last speed (km/h) of the branch followed up before its first impacting or unstable orbit."""
+    if "kmh" not in up:
+        return None
+    lost = np.flatnonzero(up["ssi"] | ~up["stable"])
+    if not len(lost):
+        return float(up["kmh"].max())
+    return float(up["kmh"][lost[0] - 1]) if lost[0] > 0 else None
+
+
+def _impacting_low(down: ContinuedSide | FailedSide) -> float | None:
+    """The slowest stable impacting orbit (km/h) of the branch followed down."""
+    if "kmh" in down and np.any(down["stable"] & down["ssi"]):
+        return float(down["kmh"][down["stable"] & down["ssi"]].min())
+    return None
 
 
 def _plot_hypoid_continuation(results: Sequence[ContinuationTable], labels: Sequence[str], path: Path,
@@ -756,6 +770,29 @@ def _narrower_and_later(nums: Sequence[FamilyNumbers], ref: Sequence[FamilyNumbe
                for n, r in zip(nums, ref))
 
 
+# the paper's claims of section 3.3 and their tests (ParametricStudy.claims)
+_MAX_RISES: tuple[str, ClaimTest] = ("the maximum rises", lambda n, by: _trend(_col(n, "max_um")) == "rises")
+_MAX_WITHIN_5_PERCENT: tuple[str, ClaimTest] = ("the maximum changes by less than 5 %",
+                                                 lambda n, by: abs(n[-1]["max_um"] / n[0]["max_um"] - 1) < 0.05)
+_SUPERHARMONIC_IMPACTS: tuple[str, ClaimTest] = ("superharmonic impacts appear",
+                                                  lambda n, by: n[-1]["window_impacts"] and not n[0]["window_impacts"])
+_K_S1_OUT_OF_PHASE_CLAIMS: tuple[tuple[str, ClaimTest], ...] = (
+    _MAX_RISES, ("DSI at k_s1 = 0.5", lambda n, by: n[-1]["dsi"]))
+_K_S1_IN_PHASE_CLAIMS: tuple[tuple[str, ClaimTest], ...] = (
+    ("a narrower coexisting region and the slowest impact no slower than Fig. 12's at the same |k_s1|",
+     lambda n, by: _narrower_and_later(n, by["k_s1_out_of_phase"])),
+    ("no DSI", lambda n, by: not any(x["dsi"] for x in n)))
+_CONTACT_RADII_CLAIMS: tuple[tuple[str, ClaimTest], ...] = (
+    _MAX_RISES,
+    ("the coexisting region widens", lambda n, by: _trend(_col(n, "coexisting_width_kmh")) == "rises"),
+    ("the slowest impact moves to lower speed", lambda n, by: _trend(_impacts_low(n)) == "falls"),
+    _SUPERHARMONIC_IMPACTS)
+_TE_IN_PHASE_CLAIMS: tuple[tuple[str, ClaimTest], ...] = (
+    ("the maximum falls", lambda n, by: _trend(_col(n, "max_um")) == "falls"),
+    ("the coexisting region does not grow",
+     lambda n, by: n[-1]["coexisting_width_kmh"] <= n[0]["coexisting_width_kmh"]))
+
+
 def _parametric_studies_of(data: ModelData) -> list[ParametricStudy]:
     mesh = data["meshes"][0]
     k0 = float(mesh["stiffness"]["mean"])
@@ -774,54 +811,37 @@ def _parametric_studies_of(data: ModelData) -> list[ParametricStudy]:
                         "k_m = k0 (1 + k_s1 sin(Phi)), the radii and e nominal (e's first harmonic opposite "
                         "to k_m: out of phase)",
                         "a larger k_s1 raises the extreme amplitudes and triggers DSI branches (50 % brings DSI)",
-                        (("the maximum rises", lambda n, by: _trend(_col(n, "max_um")) == "rises"),
-                         ("DSI at k_s1 = 0.5", lambda n, by: n[-1]["dsi"]))),
+                        _K_S1_OUT_OF_PHASE_CLAIMS),
         ParametricStudy("13", "k_s1_in_phase", "k_s1", (-0.05, -0.1, -0.2, -0.3, -0.5),
                         lambda v: one_k + ((_K1, v * k0),),
                         "as Fig. 12 with k_s1 < 0 (k_m in phase with e's first harmonic)",
                         "against Fig. 12 (out of phase): the coexisting region declines, both bifurcation points "
                         "move to higher speed, and no DSI appears (the in-phase variation cannot introduce it)",
-                        (("a narrower coexisting region and the slowest impact no slower than Fig. 12's at the "
-                          "same |k_s1|", lambda n, by: _narrower_and_later(n, by["k_s1_out_of_phase"])),
-                         ("no DSI", lambda n, by: not any(x["dsi"] for x in n)))),
+                        _K_S1_IN_PHASE_CLAIMS),
         ParametricStudy("14", "contact_radii", "R_s1 / R_0", (0.0, 0.02, 0.05, 0.1, 0.2),
                         lambda v: one_k + ((_K1, 0.1 * k0),) + radii(v),
                         "k_s1 = 0.1, radii first harmonics R_p1 / R_p0 = R_g1 / R_g0 = R_s1 (in phase with "
                         "k_m), e nominal",
                         "larger radii variation aggravates the response, widens the coexisting region, moves "
                         "the bifurcation points to lower speed and activates superharmonic resonances",
-                        (("the maximum rises", lambda n, by: _trend(_col(n, "max_um")) == "rises"),
-                         ("the coexisting region widens", lambda n, by: _trend(_col(n, "coexisting_width_kmh"))
-                          == "rises"),
-                         ("the slowest impact moves to lower speed", lambda n, by: _trend(_impacts_low(n))
-                          == "falls"),
-                         ("superharmonic impacts appear", lambda n, by: n[-1]["window_impacts"]
-                          and not n[0]["window_impacts"]))),
+                        _CONTACT_RADII_CLAIMS),
         ParametricStudy("15", "te_in_phase", "e_s1 (um)", (0.0, 2.0, 5.0, 10.0, 20.0),
                         lambda v: e_alone + ((_E1S, v * 1e-6), (_E1C, 0.0)),
                         "constant k_m, R_s1 = 0.1, e = e_s1 sin(Phi) alone (in phase with the radii)",
                         "a larger in-phase e_s1 smooths the response: the maximum falls (by almost 20 % at "
                         "the extreme value), the bifurcation points approach, the coexisting region shrinks",
-                        (("the maximum falls", lambda n, by: _trend(_col(n, "max_um")) == "falls"),
-                         ("the coexisting region does not grow", lambda n, by: n[-1]["coexisting_width_kmh"]
-                          <= n[0]["coexisting_width_kmh"]))),
+                        _TE_IN_PHASE_CLAIMS),
         ParametricStudy("16", "te_quadrature", "e_c1 (um)", (0.0, 2.0, 5.0, 10.0, 20.0),
                         lambda v: e_alone + ((_E1S, 0.0), (_E1C, v * 1e-6)),
                         "as Fig. 15 with e = e_c1 cos(Phi) (pi/2 from the radii)",
                         "the nonlinear character is kept; the change in amplitude is trivial, the SSI region "
-                        "grows slightly",
-                        (("the maximum changes by less than 5 %", lambda n, by: abs(n[-1]["max_um"] / n[0]["max_um"]
-                                                                                     - 1) < 0.05),)),
+                        "grows slightly", (_MAX_WITHIN_5_PERCENT,)),
         ParametricStudy("17", "te_second_harmonic", "e_s2 (um)", (0.0, 0.5, 1.0, 2.0, 5.0),
                         lambda v: one_k + ((_K1, 0.1 * k0), (_E1S, e1), (_E2S, -v * 1e-6)),
                         "k_s1 = 0.1, first harmonics of the radii and e nominal, e_s2 sin(2 Phi) with the "
                         "nominal's sign",
                         "e_s2 barely changes the primary resonance; a larger e_s2 brings SSI near the "
-                        "superharmonic 2 w_mesh = w_n",
-                        (("the maximum changes by less than 5 %", lambda n, by: abs(n[-1]["max_um"] / n[0]["max_um"]
-                                                                                     - 1) < 0.05),
-                         ("superharmonic impacts appear", lambda n, by: n[-1]["window_impacts"]
-                          and not n[0]["window_impacts"]))),
+                        "superharmonic 2 w_mesh = w_n", (_MAX_WITHIN_5_PERCENT, _SUPERHARMONIC_IMPACTS)),
     ]
 
 
