@@ -643,20 +643,11 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client: C
         if ev.diverged:
             raise IdentificationError("the model diverges with its file's values on this bag's drive inputs")
         before = ev.signal(theta0)
-        fit, jac_count = _multi_start(ev, theta0, params, settings)
-        ev, fit, more, shifts = _realign(ev, fit, params, settings)
-        jac_count += more
-        fit, more, fresh = _go_on(ev, fit, theta0, params, settings)
-        jac_count += more
-        for restarted in range(settings.restarts + 1):
-            sol = _solution(ev, fit, params, settings)
-            if sol.lower is None or restarted == settings.restarts:
-                break
-            # the fit stopped short of a lower cost its own profile found: go on from there
-            fit, more = _local_fit(ev, sol.lower, params, settings)
-            jac_count += more
+        run = _fitted(ev, theta0, params, settings)
     finally:
         bar.close()
+    ev, fit, sol, jac_count, restarted = run.ev, run.fit, run.solution, run.jacobians, run.restarted
+    shifts, fresh = run.shifts, run.fresh
     theta, r, est, corr, tq, lags = sol.theta, sol.r, sol.est, sol.corr, sol.tq, sol.lags
     s2 = float(r @ r) / (m - n)
     after = ev.signal(theta)
@@ -676,6 +667,36 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client: C
                     timing={**ev.timing, "fit_s": time.perf_counter() - t_start})
     res.info["unit"] = unit
     return res
+
+
+class FitRun(NamedTuple):
+    """What ``_fitted`` did: the evaluator it ended with (re-aligned), the last local fit, its solution and
+    the counts ``identify`` reports."""
+    ev: Evaluator
+    fit: OptimizeResult
+    solution: Solution
+    jacobians: int
+    shifts: list[float]            # the phase offset's shifts, rad (_realign)
+    fresh: int                     # _go_on's fresh fits
+    restarted: int                 # restarts from a lower profile point
+
+
+def _fitted(ev: Evaluator, theta0: np.ndarray, params: Sequence[FitParameter], settings: FitSettings) -> FitRun:
+    """The fit from the file's values: multi-start, re-aligned, gone on, restarted from a lower cost its
+    own profile found (at most ``settings.restarts`` times)."""
+    fit, jac_count = _multi_start(ev, theta0, params, settings)
+    ev, fit, more, shifts = _realign(ev, fit, params, settings)
+    jac_count += more
+    fit, more, fresh = _go_on(ev, fit, theta0, params, settings)
+    jac_count += more
+    for restarted in range(settings.restarts + 1):
+        sol = _solution(ev, fit, params, settings)
+        if sol.lower is None or restarted == settings.restarts:
+            break
+        # the fit stopped short of a lower cost its own profile found: go on from there
+        fit, more = _local_fit(ev, sol.lower, params, settings)
+        jac_count += more
+    return FitRun(ev, fit, sol, jac_count, shifts, fresh, restarted)
 
 
 class Solution(NamedTuple):
@@ -771,7 +792,7 @@ def _local_fit(ev: Evaluator, start: np.ndarray, params: Sequence[FitParameter],
     is lower; least_squares' ``xtol`` ended each of the demo's local fits only after 4-5 such
     evaluations, one round of replays each. The point returned is the one ``xtol`` would have
     returned whenever no later step would have been lower (docs/identification.md)."""
-    from scipy.optimize import OptimizeResult, least_squares
+    from scipy.optimize import least_squares
     d = _scales(params)
     count = [0]
     best = _Best()
@@ -801,15 +822,21 @@ def _local_fit(ev: Evaluator, start: np.ndarray, params: Sequence[FitParameter],
                             bounds=(lows / d, highs / d), method="trf", x_scale=1.0, max_nfev=settings.max_nfev,
                             xtol=settings.xtol, ftol=1e-10, gtol=1e-10)
     except _Stalled:
-        x = best.x
-        if x is None:       # every cost so far NaN: no point to stop at
-            raise IdentificationError(f"the residual was not finite in {best.nfev} evaluations of a local "
-                                      "fit") from None
-        active = np.where(x <= lows / d, -1, np.where(x >= highs / d, 1, 0))
-        fit = OptimizeResult(x=x, cost=best.cost, fun=best.fun, active_mask=active, nfev=best.nfev,
-                             status=2, success=True, message=f"the cost did not fall in {settings.stall} "
-                             "evaluations in a row (its roughness at the trust region's scale)")
+        fit = _stalled_fit(best, lows / d, highs / d, settings.stall)
     return fit, count[0]
+
+
+def _stalled_fit(best: _Best, lows: np.ndarray, highs: np.ndarray, stall: int) -> OptimizeResult:
+    """A stalled local fit's result: its best point (scaled parameters, bounds ``lows`` .. ``highs``)."""
+    from scipy.optimize import OptimizeResult
+    x = best.x
+    if x is None:       # every cost so far NaN: no point to stop at
+        raise IdentificationError(f"the residual was not finite in {best.nfev} evaluations of a local "
+                                  "fit") from None
+    active = np.where(x <= lows, -1, np.where(x >= highs, 1, 0))
+    return OptimizeResult(x=x, cost=best.cost, fun=best.fun, active_mask=active, nfev=best.nfev,
+                          status=2, success=True, message=f"the cost did not fall in {stall} "
+                          "evaluations in a row (its roughness at the trust region's scale)")
 
 
 def _realign(ev: Evaluator, fit: OptimizeResult, params: Sequence[FitParameter],

@@ -116,6 +116,21 @@ def write_report(res: IdentificationResult, out: str | Path, title: str, model_f
     profiles = _plot_profiles(res, out)
     if res.harmonics:
         _plot_harmonics(res, out)
+    md = _summary_table(res, title, model_file) + _estimates_table(res) + _correlation_table(res)
+    md += _harmonics_table(res)
+    md += ["", "![measured versus model](measured_vs_model.png)", ""]
+    if res.harmonics:
+        md += ["![mesh orders](harmonics.png)", ""]
+    if profiles:
+        md += ["![cost profiles](cost_profiles.png)", ""]
+    path = out / "report.md"
+    with atomic_write(path, "--report") as tmp:
+        tmp.write_text("\n".join(md))
+    return path
+
+
+def _summary_table(res: IdentificationResult, title: str, model_file: str) -> list[str]:
+    """The report's title and its table of the run: info, segment, fit, replays, residual, offset."""
     unit = res.info.get("unit", "")
     md = [f"# {title}", "", "| | |", "|---|---|"]
     md += [f"| {k} | {v} |" for k, v in res.info.items()]
@@ -128,32 +143,40 @@ def write_report(res: IdentificationResult, out: str | Path, title: str, model_f
            f"| alignment offset | {res.offset:.4g} |"]
     if model_file:
         md.append(f"| calibrated model | {model_file} |")
-    md += ["", "## Estimates", "",
-           "95 % intervals from the Jacobian and the residual (Newey-West, "
-           f"{res.info.get('covariance_lags', 0)} lags); profile: the cost rise over the quadratic's at "
-           "k interval half-widths (1: the linear interval holds).", "",
-           "| parameter | file value | estimate [95 % interval] | change | sensitivity (per +1 %) | profile | note |",
-           "|---|---|---|---|---|---|---|"]
+    return md
+
+
+def _estimates_table(res: IdentificationResult) -> list[str]:
+    """## Estimates: each parameter's file value, estimate with its 95 % interval, sensitivity and profile."""
+    unit = res.info.get("unit", "")
+    md = ["", "## Estimates", "",
+          "95 % intervals from the Jacobian and the residual (Newey-West, "
+          f"{res.info.get('covariance_lags', 0)} lags); profile: the cost rise over the quadratic's at "
+          "k interval half-widths (1: the linear interval holds).", "",
+          "| parameter | file value | estimate [95 % interval] | change | sensitivity (per +1 %) | profile | note |",
+          "|---|---|---|---|---|---|---|"]
     for e in res.estimates:
         prof = ", ".join(f"{k:+g}: {r:.2f}" for k, _, r in e.profile)
         change = f"{100 * e.change:+.2f} %" if e.identifiable else ""
         md.append(f"| {e.label} | {e.initial:.6g} | {_value(e)} | {change} | {e.sensitivity:.3g} {unit} | {prof} | "
                   f"{e.note}{' (at a bound)' if e.at_bound else ''} |")
+    return md
+
+
+def _correlation_table(res: IdentificationResult) -> list[str]:
+    """## Correlation of the estimates."""
     labels = [e.label for e in res.estimates]
-    md += ["", "## Correlation", "", "| | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    md = ["", "## Correlation", "", "| | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
     for lab, row in zip(labels, np.asarray(res.correlation)):
         md.append(f"| {lab} | " + " | ".join(f"{v:+.3f}" for v in row) + " |")
-    md += ["", "## Residual in mesh orders", "", "| order | measured | model before | model after | residual before "
-           "| residual after |", "|---|---|---|---|---|---|"]
+    return md
+
+
+def _harmonics_table(res: IdentificationResult) -> list[str]:
+    """## Residual in mesh orders: measured, model and residual amplitudes before and after the fit."""
+    md = ["", "## Residual in mesh orders", "", "| order | measured | model before | model after | residual before "
+          "| residual after |", "|---|---|---|---|---|---|"]
     for h in res.harmonics:
         md.append(f"| {h['order']} x mesh | {h['measured']:.4g} | {h['before']:.4g} | {h['after']:.4g} | "
                   f"{h['residual_before']:.4g} | {h['residual_after']:.4g} |")
-    md += ["", "![measured versus model](measured_vs_model.png)", ""]
-    if res.harmonics:
-        md += ["![mesh orders](harmonics.png)", ""]
-    if profiles:
-        md += ["![cost profiles](cost_profiles.png)", ""]
-    path = out / "report.md"
-    with atomic_write(path, "--report") as tmp:
-        tmp.write_text("\n".join(md))
-    return path
+    return md
