@@ -23,6 +23,7 @@ from gear_dynamics.errors import ConfigError
 from gear_dynamics.hil.profiles import DriveProfile
 
 if TYPE_CHECKING:
+    from gear_dynamics.model.compiled import CompiledModel
     from gear_dynamics.model.spec import ModelSpec, ToothFault
 
 
@@ -162,6 +163,50 @@ class FaultInjection:
         return stiffness_loss_fault(spec.mesh(self.mesh), FAULT_NAME, self.gear, self.tooth, 0.0)
 
 
+def _perturbed_spec(model_name: str, stiffness_error: float, damping_error: float, backlash_error: float,
+                    drive: str) -> tuple[ModelSpec, float]:
+    """The "real" gearbox: the model file perturbed (perturbed_model_data), parsed, with ``drive`` checked to
+    be one of its drives; and the RK4 step of the model as its file drives it (its own step), s."""
+    from gear_dynamics.io.config_loader import load_yaml
+    from gear_dynamics.io.models import resolve_model_path
+    from gear_dynamics.model import compile_model, parse_model
+    from gear_dynamics.model.timing import step_for_mesh
+    path = resolve_model_path(model_name)
+    data = perturbed_model_data(load_yaml(path), stiffness_error, damping_error, backlash_error)
+    spec = parse_model(data, source=f"{path} (perturbed)")
+    names = [d.name for d in spec.drives]
+    if drive not in names:
+        raise ConfigError("node rig_simulator", "parameter measured_drive", drive, f"one of {names}")
+    ref = compile_model(spec)                      # the model as its file drives it: its own step
+    spm_file = int(spec.solver.get("steps_per_mesh_period", 64))
+    dt_file = spec.solver.get("dt") or step_for_mesh(ref, spm_file)
+    return spec, float(dt_file)
+
+
+def _top_speed_step(model: CompiledModel, spec: ModelSpec, drive_index: int, dt_file: float, profile: DriveProfile,
+                    steps_per_mesh_period: int) -> float:
+    """The RK4 step: ``steps_per_mesh_period`` steps per mesh period at the profile's top speed, never
+    coarser than the model file's own step ``dt_file`` (which keeps the stiff shaft modes stable at low speed)."""
+    from gear_dynamics.model.timing import step_for_mesh
+    w_top = float(np.max(np.abs(profile.speed)))
+    dt = dt_file
+    if w_top > 0:
+        dv = np.array([d.value for d in spec.drives], float)
+        dv[drive_index] = w_top
+        dt = min(dt, step_for_mesh(model, steps_per_mesh_period, drive_values=dv))
+    return dt
+
+
+def _rolling_start(model: CompiledModel, spec: ModelSpec, drive_dof: str, w0: float) -> np.ndarray:
+    """The model's initial state in rigid rolling at the motor's initial speed ``w0`` (the file's initial
+    velocities scaled so the drive DOF turns at w0; all zero when it does not turn in the file)."""
+    y0 = model.initial_state()
+    nd = model.n_dof
+    v_ref = y0[nd + spec.dof_index(drive_dof)]
+    y0[nd:2 * nd] *= (w0 / v_ref) if v_ref != 0 else 0.0
+    return y0
+
+
 class MeasuredStream:
     """The "measured" DTE: a perturbed model driven kinematically by the rig's motor speed.
 
@@ -183,20 +228,11 @@ class MeasuredStream:
                  decimation: int = 4,
                  brake_dof: str = "", brake_c0: float = 0.0, brake_c1: float = 0.0,
                  fault: FaultInjection | None = None) -> None:
-        from gear_dynamics.io.config_loader import load_yaml
-        from gear_dynamics.io.models import resolve_model_path
-        from gear_dynamics.model import Simulator, compile_model, parse_model
+        from gear_dynamics.model import Simulator, compile_model
+        from gear_dynamics.model.compiled import Actuator
         from gear_dynamics.model.solvers import solver_for
-        from gear_dynamics.model.timing import step_for_mesh
-        path = resolve_model_path(model_name)
-        data = perturbed_model_data(load_yaml(path), stiffness_error, damping_error, backlash_error)
-        spec = parse_model(data, source=f"{path} (perturbed)")
+        spec, dt_file = _perturbed_spec(model_name, stiffness_error, damping_error, backlash_error, drive)
         names = [d.name for d in spec.drives]
-        if drive not in names:
-            raise ConfigError("node rig_simulator", "parameter measured_drive", drive, f"one of {names}")
-        ref = compile_model(spec)                      # the model as its file drives it: its own step
-        spm_file = int(spec.solver.get("steps_per_mesh_period", 64))
-        dt_file = spec.solver.get("dt") or step_for_mesh(ref, spm_file)
         self.motor = FirstOrderMotor(profile, motor_tau)
         w0 = self.motor.speed(0.0)
         spec = spec.with_drive(drive, "speed", w0)
@@ -204,7 +240,6 @@ class MeasuredStream:
         if brake_dof and brake_dof not in spec.dof_names:
             raise ConfigError("node rig_simulator", "parameter measured_brake_dof", brake_dof,
                               f"a DOF of {spec.name} ('' for none)")
-        from gear_dynamics.model.compiled import Actuator
         self.fault = fault
         self.fault_severity = 0.0
         if fault is not None:
@@ -212,12 +247,7 @@ class MeasuredStream:
         self.model = compile_model(spec, actuators=[Actuator("brake", dof=brake_dof)] if brake_dof else [])
         self.profile = profile
         self.brake_c = (float(brake_c0), float(brake_c1)) if brake_dof else None
-        w_top = float(np.max(np.abs(profile.speed)))
-        dt = float(dt_file)
-        if w_top > 0:
-            dv = np.array([d.value for d in spec.drives], float)
-            dv[names.index(drive)] = w_top
-            dt = min(dt, step_for_mesh(self.model, steps_per_mesh_period, drive_values=dv))
+        dt = _top_speed_step(self.model, spec, names.index(drive), dt_file, profile, steps_per_mesh_period)
         self.dt = dt
         self.sample_period = dt * decimation
         n = max(1, int(round(block_s / self.sample_period)))
@@ -229,12 +259,7 @@ class MeasuredStream:
                                            "sample_period": "parameter measured_decimation x RK4 step"})
         self.sim = Simulator(self.model, solver, sample)
         self.drive = drive
-        y0 = self.model.initial_state()
-        nd = self.model.n_dof
-        dof = spec.drives[names.index(drive)].dof
-        v_ref = y0[nd + spec.dof_index(dof)]
-        # start in rigid rolling at the motor's initial speed (the file's initial conditions scaled)
-        y0[nd:2 * nd] *= (w0 / v_ref) if v_ref != 0 else 0.0
+        y0 = _rolling_start(self.model, spec, spec.drives[names.index(drive)].dof, w0)
         self.state = self.sim.initial_state(y0, drive={drive: w0})
         self.model_name = spec.name
         self.meshes = [m.name for m in spec.meshes]

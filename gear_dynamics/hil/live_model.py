@@ -156,6 +156,28 @@ class CommandSchedule:
         return out
 
 
+def _actuators(cfg: LiveModelConfig, spec: ModelSpec) -> list[Actuator]:
+    """The damping and brake actuators ``cfg`` asks for, checked against the model (a ConfigError naming
+    the parameter: the compiler's error would not)."""
+    actuators = []
+    if cfg.damping_mesh:
+        meshes = {m.name: m for m in spec.meshes}
+        if cfg.damping_mesh not in meshes:
+            raise ConfigError(cfg.source, "damping_mesh", cfg.damping_mesh,
+                              "a mesh of model " + spec.name + ": " + ", ".join(meshes))
+        lines = [ln.name for ln in meshes[cfg.damping_mesh].lines]
+        if not 0 <= cfg.damping_line < len(lines):
+            raise ConfigError(cfg.source, "damping_line", cfg.damping_line,
+                              f"a line index of mesh {cfg.damping_mesh!r} in [0, {len(lines) - 1}] "
+                              f"({', '.join(lines)})")
+        actuators.append(Actuator(DAMPING, mesh=cfg.damping_mesh, line=cfg.damping_line))
+    if cfg.brake_dof:
+        if cfg.brake_dof not in spec.dof_names:
+            raise ConfigError(cfg.source, "brake_dof", cfg.brake_dof, "a DOF of model " + spec.name)
+        actuators.append(Actuator(BRAKE, dof=cfg.brake_dof))
+    return actuators
+
+
 class LiveModel:
     """Advances one model block by block from drive targets and damping commands."""
 
@@ -178,24 +200,8 @@ class LiveModel:
         drive = spec.drives[names.index(cfg.motor_drive)]
         if cfg.drive_mode == "speed":
             spec = spec.with_drive(cfg.motor_drive, "speed", 0.0)
-        actuators = []
-        if cfg.damping_mesh:
-            meshes = {m.name: m for m in spec.meshes}
-            if cfg.damping_mesh not in meshes:
-                raise ConfigError(cfg.source, "damping_mesh", cfg.damping_mesh,
-                                  "a mesh of model " + spec.name + ": " + ", ".join(meshes))
-            lines = [ln.name for ln in meshes[cfg.damping_mesh].lines]
-            if not 0 <= cfg.damping_line < len(lines):      # the compiler's error would not name the parameter
-                raise ConfigError(cfg.source, "damping_line", cfg.damping_line,
-                                  f"a line index of mesh {cfg.damping_mesh!r} in [0, {len(lines) - 1}] "
-                                  f"({', '.join(lines)})")
-            actuators.append(Actuator(DAMPING, mesh=cfg.damping_mesh, line=cfg.damping_line))
-        if cfg.brake_dof:
-            if cfg.brake_dof not in spec.dof_names:
-                raise ConfigError(cfg.source, "brake_dof", cfg.brake_dof, "a DOF of model " + spec.name)
-            actuators.append(Actuator(BRAKE, dof=cfg.brake_dof))
         self.spec = spec
-        self.model = compile_model(spec, actuators=actuators)
+        self.model = compile_model(spec, actuators=_actuators(cfg, spec))
         self.motor_dof = spec.dof_index(drive.dof)
         self.reuse_samples = reuse_samples
         self._samples: Block | None = None          # the blocks' arrays, with reuse_samples
@@ -316,15 +322,8 @@ class LiveModel:
             # with the drive at zero: a model at rest with no input cannot diverge, so the stream
             # keeps tiling time; the next block ramps towards the target again
             diverged = str(err)
-            self.divergences += 1
-            self.next_index = i0
-            self.reset(initial_speed=0.0)
-            self._last_speed = self._last_torque = self._last_brake = 0.0
-            actuation = {k: np.zeros(n) for k in actuation}
-            block = self._sim.advance(self.state, n * cfg.sample_period, drive={cfg.motor_drive: 0.0},
-                                      actuation=actuation, out=self._samples)
+            block, target = self._held_at_rest(i0, actuation, target)
             damping, brake = np.zeros(n), np.zeros(n)
-            target = DriveTarget(0.0, 0.0, 0.0, target.status, target.sample_stamp)
             sim = self._sim
         compute = time.perf_counter() - wall
         if self.reuse_samples:
@@ -337,6 +336,20 @@ class LiveModel:
         assert solver.fixed_step, "the live model's blocks are RK4 (_simulator)"
         return BlockResult(block, i0, target, solver.dt, compute, damping, brake if cfg.brake_dof else
                            np.zeros(n), diverged)
+
+    def _held_at_rest(self, i0: int, actuation: dict[str, np.ndarray],
+                      target: DriveTarget) -> tuple[Block, DriveTarget]:
+        """The block from sample ``i0`` integrated again from the initial state, at rest, with the drive
+        and the ``actuation`` inputs at zero (after a divergence); the block and the target it held."""
+        n = self.cfg.samples_per_block
+        self.divergences += 1
+        self.next_index = i0
+        self.reset(initial_speed=0.0)
+        self._last_speed = self._last_torque = self._last_brake = 0.0
+        zeros = {k: np.zeros(n) for k in actuation}
+        block = self._sim.advance(self.state, n * self.cfg.sample_period, drive={self.cfg.motor_drive: 0.0},
+                                  actuation=zeros, out=self._samples)
+        return block, DriveTarget(0.0, 0.0, 0.0, target.status, target.sample_stamp)
 
     def stream_time(self, index: int) -> float:
         """ROS time (s) of sample ``index`` of the stream."""
