@@ -8,6 +8,7 @@ measured stream, against the perturbation the simulator applied, and the wall ti
     .venv/bin/python bench/bench_identify.py --scan [--brake 20]   # the residuals along the stiffness scale
     .venv/bin/python bench/bench_identify.py --profile      # where one replay of the demo run spends its time
     .venv/bin/python bench/bench_identify.py --profile --against main   # and against main's gear_dynamics
+    .venv/bin/python bench/bench_identify.py --against main   # the demo fit, this tree's then main's
     .venv/bin/python bench/bench_identify.py --cases stiffer --first-part 4   # the run-up's first 4 s first
 
 The run is the demo profile of config/profiles/demo.yaml (run-up 0 -> 4366 rpm in 8 s against a
@@ -21,6 +22,8 @@ interval, the fit in at most 60 s wall on 2 workers.
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
 
 CASES = {"demo": (0.05, 0.10), "softer": (-0.04, 0.25), "stiffer": (0.12, -0.20), "damped": (0.02, 0.40)}
@@ -181,21 +184,16 @@ def profile_against(rev: str, duration: float, seed: int, rounds: int, repeat: i
     """``profile_replay`` of this tree's gear_dynamics against revision ``rev``'s (git archive into a
     temporary directory), in alternating fresh processes (``rounds`` each, in the order A B, B A, ...,
     so both see the same load): the medians and their ratios."""
-    import io
     import json
     import os
     import statistics
     import subprocess
     import sys
-    import tarfile
     import tempfile
     from pathlib import Path
     repo = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory(prefix="gd_bench_rev_") as tmp:
-        archive = subprocess.run(["git", "-C", str(repo), "archive", rev, "gear_dynamics"], capture_output=True,
-                                 check=True).stdout
-        with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-            tar.extractall(tmp, filter="data")
+        _archive(repo, rev, tmp)
         trees = {rev: tmp, "this tree": str(repo)}
         got: dict[str, list[dict]] = {k: [] for k in trees}
         for r in range(rounds):     # in turn A B, B A, ...: a load that rises or falls favours neither
@@ -218,6 +216,39 @@ def profile_against(rev: str, duration: float, seed: int, rounds: int, repeat: i
         print(f"{name} | " + " | ".join(f"{m[k]:.3f}" for k in keys) + f" ({1e3 * m['python_alone_s'] / blocks:.3f})")
     new, old = med["this tree"], med[rev]
     print(f"this tree / {rev}: " + ", ".join(f"{k} {new[k] / old[k]:.2f}" for k in keys))
+
+
+def _archive(repo, rev: str, into: str) -> None:
+    """Revision ``rev``'s gear_dynamics (git archive) extracted into the folder ``into``."""
+    import io
+    import subprocess
+    import tarfile
+    archive = subprocess.run(["git", "-C", str(repo), "archive", rev, "gear_dynamics"], capture_output=True,
+                             check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(into, filter="data")
+
+
+def fit_against(rev: str, argv: list[str], rounds: int) -> None:
+    """The fit of this command line (``argv``, without --against) with this tree's gear_dynamics and with
+    revision ``rev``'s, one after the other in fresh processes (this tree first, then in turn; the Dask
+    workers inherit PYTHONPATH): each one's report as it prints it, and the machine's load around it."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+    repo = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory(prefix="gd_bench_rev_") as tmp:
+        _archive(repo, rev, tmp)
+        trees = [("this tree", str(repo)), (rev, tmp)]
+        for r in range(rounds):
+            for name, root in trees[::1 if r % 2 == 0 else -1]:
+                load = os.getloadavg()[0]
+                proc = subprocess.run([sys.executable, __file__, *argv], capture_output=True, text=True,
+                                      env=dict(os.environ, PYTHONPATH=root), cwd=tmp)
+                print(f"== {name} (load {load:.1f} -> {os.getloadavg()[0]:.1f}):")
+                print("\n".join(line for line in proc.stdout.splitlines() if line.strip()), flush=True)
 
 
 def scan(brake: float) -> None:
@@ -278,14 +309,26 @@ def perturbations(variant: str) -> None:
         problem = make_problem(replay, data, source, params, t[sel], x[sel], phase[sel])
         res = identify(problem, FitSettings(profile_points=(-1.0, 1.0), **SETTINGS[variant][0]), phase=phase[sel])
         print(f"rig simulator {ke:+.0%} / {ce:+.0%} / {be:+.0%} ({variant}'s settings): NRMSE {res.nrmse_before:.4f} "
-              f"-> {res.nrmse_after:.4f}, residual {res.info['residual_noise_ratio']:.2f} x the noise's, offset "
-              f"{res.offset:+.4f} rad, {res.replays} replays, {time.perf_counter() - start:.0f} s")
+              f"-> {res.nrmse_after:.4f}, residual {res.info['residual_noise_ratio']:.2f} x the noise's "
+              f"({res.info.get('residual_expected_ratio', math.nan):.2f} x the noise's and the step error's), "
+              f"offset {res.offset:+.4f} rad, {res.replays} replays, {time.perf_counter() - start:.0f} s")
         for e, truth in zip(res.estimates, (1 + ke, 1 + ce, (1 + be) * 1e-5)):
-            half = (e.ci_high - e.ci_low) / 2
-            inside = e.ci_low <= truth <= e.ci_high
-            print(f"  {e.label}: {e.value:.6g} [{e.ci_low:.6g}, {e.ci_high:.6g}], error "
-                  f"{100 * (e.value / truth - 1):+.3f} % = {(e.value - truth) / half:+.2f} half-widths, "
-                  f"{'inside' if inside else 'OUTSIDE'}")
+            print_against(e, truth)
+
+
+def print_against(e, truth, tol=None):
+    """One estimate against its truth: error, in half-widths; the noise's half-width and the step error's
+    shift; whether the interval holds the truth and excludes the truth +-1 %."""
+    half, shift = (e.ci_high - e.ci_low) / 2, getattr(e, "step_shift", 0.0)     # none in older trees (--against)
+    inside = e.ci_low <= truth <= e.ci_high
+    off = not (e.ci_low <= 0.99 * truth or e.ci_high >= 1.01 * truth)
+    ok = inside and e.identifiable and (tol is None or abs(e.value / truth - 1) <= tol)
+    print(f"  {e.label}: {e.value:.6g} [{e.ci_low:.6g}, {e.ci_high:.6g}] truth {truth:.6g}: error "
+          f"{100 * (e.value / truth - 1):+.3f} % = {(e.value - truth) / half:+.2f} half-widths (noise's "
+          f"{half - abs(shift):.3g}, step shift {shift:+.3g}), {'inside' if inside else 'OUTSIDE'}; "
+          f"+-1 % off the truth {'outside' if off else 'INSIDE'}; profile "
+          + "/".join(f"{r:.2f}" for _, _, r in e.profile) + ("" if tol is None else f"; {'met' if ok else 'NOT MET'}"))
+    return ok
 
 
 def report_case(name, args, client, where, which):
@@ -304,16 +347,14 @@ def report_case(name, args, client, where, which):
           f"{tm['fit_s']:.1f} s waiting for them; the replays {tm['replay_s']:.1f} s where they ran "
           f"({tm['replay_s'] / max(res.replays, 1):.2f} s each), i.e. "
           f"{tm['replay_s'] / max(tm['wall_s'] * max(args.workers, 1), 1e-9):.0%} of {max(args.workers, 1)} "
-          f"worker(s) busy while waiting")
+          f"worker(s) busy while waiting; rounds by phase: "
+          + ", ".join(f"{k} {v:g}" for k, v in tm.get("rounds_by_phase", {}).items()))
+    print(f"  residual {res.info['residual_noise_ratio']:.2f} x the noise's, "
+          f"{res.info.get('residual_expected_ratio', math.nan):.2f} x the noise's and the step error's; "
+          f"{res.info['fresh_fits']} fresh fits")
     met = True
     for e, truth, tol in zip(res.estimates, (1 + ke, 1 + ce), (0.005, 0.02)):
-        inside = e.ci_low <= truth <= e.ci_high
-        ok = e.identifiable and inside and abs(e.value - truth) <= tol * truth
-        met &= ok
-        prof = "/".join(f"{r:.2f}" for _, _, r in e.profile)
-        print(f"  {e.label}: {e.value:.5f} [{e.ci_low:.5f}, {e.ci_high:.5f}] truth {truth:.3f}: error "
-              f"{100 * (e.value / truth - 1):+.2f} %, {'inside' if inside else 'OUTSIDE'} its interval; "
-              f"profile {prof}; {'met' if ok else 'NOT MET'}")
+        met &= print_against(e, truth, tol)
     if t_fit > 60.0:
         print(f"  wall time {t_fit:.1f} s > 60 s: NOT MET")
     return met and t_fit <= 60.0, t_fit, res
@@ -342,14 +383,18 @@ def main() -> int:
                     help="fit the segment up to T s first, then the whole from its solution (default: off)")
     ap.add_argument("--profile", action="store_true", help="only a profile of one replay of the demo run")
     ap.add_argument("--repeat", type=int, default=3, help="--profile: plain replays timed (default 3)")
-    ap.add_argument("--against", metavar="REV", help="--profile: this tree against git revision REV's "
-                    "gear_dynamics, in alternating fresh processes")
+    ap.add_argument("--against", metavar="REV", help="this tree against git revision REV's gear_dynamics, in "
+                    "fresh processes (--profile: alternating, --rounds each; a fit: this tree's, then REV's)")
     ap.add_argument("--rounds", type=int, default=2, help="--against: processes per tree (default 2)")
     ap.add_argument("--profile-json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     args.duration = args.duration or (10.0 if args.run == "demo" else 1.2)
     if args.profile and args.against:
         profile_against(args.against, args.duration, args.seed, args.rounds, args.repeat)
+        return 0
+    if args.against:
+        i = sys.argv.index("--against")
+        fit_against(args.against, sys.argv[1:i] + sys.argv[i + 2:], args.rounds // 2)
         return 0
     if args.profile:
         profile_replay(args.duration, args.seed, args.repeat, args.profile_json)

@@ -85,6 +85,54 @@ def test_no_effect_and_indistinguishable_parameters_are_not_identifiable():
     assert "correlated > 0.95 with e" in a.note and abs(res.correlation[0, 2]) > 0.95
 
 
+class SteppedReplay(ClosedFormReplay):
+    """The closed form whose replay at half the step (``refined``) reads c higher by ``error`` (a
+    numerical error that the parameter c absorbs), and whose own signal carries a slow drift of
+    amplitude ``drift`` that the finer replay does not (a step error no parameter absorbs)."""
+    error = 0.0
+    drift = 0.0
+
+    def signal(self, v):
+        return super().signal(v) + self.drift * np.sin(2 * np.pi * 0.7 * self.t)
+
+    def refined(self):
+        fine = SteppedReplay()
+        fine.signal = lambda v: ClosedFormReplay.signal(self, {**v, "c": v["c"] + self.error})
+        return fine
+
+
+def test_the_replays_step_error_is_added_to_the_interval():
+    """The interval holds the parameter shift a replay at half the step implies: c's interval widens by
+    that shift (0.004, -(J^T J)^-1 J^T (r_half - r) of c's offset), added to the noise's half-width,
+    the others' not (the shift is c's alone); a replay without ``refined`` (no step) gives none; and the
+    residual is judged against the noise and that error together."""
+    rp = SteppedReplay()
+    x = rp.signal(TRUE) + np.random.default_rng(0).normal(0, 0.05, len(rp.t))
+    params = parse_parameters(DATA, "closed form", ["a", "b", "c"])
+    fits = {}
+    for error in (0.0, 0.004):
+        rp.error = error
+        fits[error] = identify(make_problem(rp, DATA, "closed form", params, rp.t, x, rp.phase),
+                               FitSettings(profile_points=()), phase=rp.phase)
+    exact, stepped = fits[0.0].estimates, fits[0.004].estimates
+    a, b, c = stepped
+    assert c.step_shift == pytest.approx(-0.004, rel=1e-3)    # the finer replay's c is 0.004 higher: c lower
+    assert c.ci_high - c.value == pytest.approx(exact[2].ci_high - exact[2].value + 0.004, rel=1e-3)
+    assert abs(a.step_shift) < 1e-6 and abs(b.step_shift) < 1e-6
+    assert all(e.step_shift == 0.0 for e in exact)
+    info = fits[0.004].info     # the finer replay's residual is no lower here: no step error shows in it
+    assert info["step_error_rms"] == 0.0 and info["residual_expected_ratio"] == info["residual_noise_ratio"]
+    rp.error, rp.drift = 0.0, 0.03     # the measurement has no drift: the finer replay's residual is lower
+    x = ClosedFormReplay().signal(TRUE) + np.random.default_rng(0).normal(0, 0.05, len(rp.t))
+    drifting = identify(make_problem(rp, DATA, "closed form", params, rp.t, x, rp.phase),
+                        FitSettings(profile_points=()), phase=rp.phase).info
+    # the drift in the window means (one of the four values a window): its RMS 0.03 / sqrt(2) / 2
+    assert drifting["step_error_rms"] == pytest.approx(0.03 / math.sqrt(2) / 2, rel=0.1)
+    assert drifting["residual_expected_ratio"] < 0.7 * drifting["residual_noise_ratio"]
+    plain = closed_form_fit(["a", "b", "c"])
+    assert all(e.step_shift == 0.0 for e in plain.estimates) and plain.info["step_error_rms"] == 0.0
+
+
 def test_a_report_of_a_fit_without_the_mesh_phase_is_refused_before_any_file(tmp_path):
     """The report's order plots are per window of mesh cycles: a fit run without identify's ``phase``
     is refused naming it, before the report folder is made (it was a TypeError inside the plots)."""
@@ -231,9 +279,9 @@ def test_identify_recovers_the_rig_simulators_stiffness_and_damping(bag, tmp_pat
         assert est["identifiable"] and abs(est["value"] - truth) < tol, est
         assert est["ci_high"] - est["ci_low"] < 4 * tol
         assert not est["ci_low"] <= 1.0 <= est["ci_high"]         # the file's value is excluded
-    # the interval covers the sensor noise, not the replay's own step error against the rig simulator
-    # (docs/identification.md; issue 18): the truth may sit just outside it by that bias, 1e-4 at most
-    # here (the stiffness interval ended 7e-6 below 1.05 in the full run of 2026-12-21)
+    # the interval covers the sensor noise and the replay's step error as a replay at half the step shows
+    # it, not a stop short of the minimum on the rough cost (docs/identification.md; issue 18): the truth
+    # may sit just outside it, 1e-4 at most here (the stiffness interval ended 7e-6 below 1.05 on 2026-12-21)
     bias = 1e-4
     assert k["ci_low"] - bias <= 1.05 <= k["ci_high"] + bias and c["ci_low"] - bias <= 1.10 <= c["ci_high"] + bias
     assert res["nrmse_after"] < 0.25 * res["nrmse_before"]
@@ -269,9 +317,11 @@ def test_a_parameter_without_effect_on_the_run_is_not_identifiable(run):
 
 # stiffness, damping, backlash errors set through the rig simulator's parameters (not its defaults)
 PERTURBATIONS = [(-0.07, 0.15, 0.30), (0.08, -0.10, -0.20), (0.12, -0.20, 0.10)]
-# +8 % / -10 % / -20 %: the stiffness 1.07918, its interval ending at 1.07996, below the truth 1.08 (2026-12-21):
-# the cost is rough where the response passes a contact-loss region, which the noise's interval does not hold
-KNOWN_MISS = pytest.mark.xfail(strict=True, reason="the stiffness interval misses its truth by 4e-5 "
+# +8 % / -10 % / -20 %: the three estimates 1.0 to 1.3 half-widths off, their intervals (the step error's shift
+# added) just short of the truths (2026-12-22): the fit stops where the residual is 1.80 x the noise's, against
+# 1.06 x at the truth, on a cost rough where the response passes a contact-loss region: a stop short of the
+# minimum, not an interval too narrow for the replay's error (docs/identification.md)
+KNOWN_MISS = pytest.mark.xfail(strict=True, reason="the fit stops short of the truth on the rough cost "
                                "(docs/identification.md, issue 18)")
 
 
@@ -282,9 +332,10 @@ KNOWN_MISS = pytest.mark.xfail(strict=True, reason="the stiffness interval misse
 def test_stiffness_damping_and_backlash_perturbations_are_recovered(errors):
     """The three fitted together on the 1.2 s run, replayed on the measured stream's grid at the rig
     simulator's step (its sample period / its decimation 4): stiffness within 0.5 %, damping within 2 %
-    (issue 18), the half backlash within 0.5 %, each inside its own 95 % interval; the residual at the
-    noise's level. (Before the replay on the measured grid and the offset re-found with the fitted
-    model, 4 of these 9 intervals held the truth: docs/identification.md.)"""
+    (issue 18), the half backlash within 0.5 %, each inside its own 95 % interval (the noise's and the
+    step error's) and that interval excluding a value 1 % off; the residual at the noise's level.
+    (Before the replay on the measured grid and the offset re-found with the fitted model, 4 of these
+    9 intervals held the truth: docs/identification.md.)"""
     ke, ce, be = errors
     drive, blocks, T = rig_run(brake=100.0, stiffness_error=ke, damping_error=ce, backlash_error=be, seed=11)
     res = _fit_run(drive, blocks, T, ["meshes[*].stiffness", "meshes[*].damping", "meshes[*].backlash_half"],
@@ -292,6 +343,7 @@ def test_stiffness_damping_and_backlash_perturbations_are_recovered(errors):
     for est, truth, tol in zip(res.estimates, (1 + ke, 1 + ce, (1 + be) * 1e-5), (0.005, 0.02, 0.005)):
         assert abs(est.value / truth - 1) < tol, est
         assert est.ci_low <= truth <= est.ci_high, est
+        assert 0.99 * truth < est.ci_low and est.ci_high < 1.01 * truth, est     # a model 1 % off is excluded
     assert res.info["residual_noise_ratio"] < 1.5
     assert res.nrmse_after < 0.05 * res.nrmse_before
 
@@ -459,6 +511,22 @@ def test_the_demo_report_puts_the_identified_parameters_beside_the_truth(demo_ba
     assert abs(float(rows["meshes[*].stiffness"]) - 1.05) < 0.005 and "meshes[*].damping" in rows
     assert re.search(r"\| 1\.0500 \| [+-][0-9.]+ % \| (yes|no) \|", text)
     assert (tmp_path / "id" / "report.md").exists()
+
+
+def test_the_refined_replay_takes_twice_the_steps():
+    """RigReplay.refined: twice the steps a mesh period, the cap half the step it makes on the sample
+    grid (a block at the cap takes exactly twice the steps; 2e-5 s on a 5e-5 s period is 3 steps of
+    1.67e-5, refined 6), the rest of the replay as it was."""
+    from gear_dynamics.hil.replay import RigReplay
+    coarse = RigReplay(((0.0, 10.0, 0.0, 0.0),), 1.0, "first", "dte", {"input_delay": 0.0})
+    fine = coarse.refined()
+    assert fine.count("steps_per_mesh_period") == 2 * coarse.count("steps_per_mesh_period") == 128
+    assert fine.number("max_step") == pytest.approx(5e-5 / 6)
+    grid = coarse.on_measured_grid(2.717e-5, 736, 2.717e-5 / 4).refined()
+    assert grid.number("max_step") == pytest.approx(2.717e-5 / 8) and grid.interpolate
+    assert math.ceil(grid.number("sample_period") / grid.number("max_step") - 1e-9) == 8
+    assert [getattr(fine, k) for k in ("drive", "t_end", "mesh", "signal")] == \
+        [getattr(coarse, k) for k in ("drive", "t_end", "mesh", "signal")]
 
 
 def test_drive_samples_are_interpolated_between_for_an_offline_replay():

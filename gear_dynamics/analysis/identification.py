@@ -15,12 +15,15 @@ is by forward differences (1 % steps: finer ones see the response's small-scale 
 replay a column, the columns in parallel on a ``distributed.Client`` when one is given. The phase
 offset is a nuisance parameter: after the fit it is found again with the fitted model and the fit
 goes on from its solution (``_realign``); a residual above ``max_noise_ratio`` x what the measured
-noise alone leaves sends the fit off again from the file's values and its solution (``_go_on``).
+noise and the replay's step error leave (``_step_residual``) sends the fit off again from the file's
+values and its solution (``_go_on``).
 
 At the solution theta (n parameters, m residual values r, Jacobian J):
 
 * covariance: Newey-West (:func:`covariance`; a model error is correlated from window to window,
-  sensor noise is not); the 95 % interval theta_i +- t(0.975, m - n) sqrt(C_ii);
+  sensor noise is not); the 95 % interval theta_i +- (t(0.975, m - n) sqrt(C_ii) + |delta_i|), delta
+  the shift that the replay at half the step implies, -(J^T J)^-1 J^T (r_half - r) (``_step_shift``:
+  the replay's numerical error, a bias, added to the noise's half-width);
 * the correlation matrix C_ij / sqrt(C_ii C_jj);
 * sensitivity: the RMS change of the residual's values for +1 % of the parameter (signal unit);
 * **not identifiable from this bag**: a parameter with no effect (its interval reaches across its
@@ -109,6 +112,7 @@ class FitSettings:
     realign: int = 2                # re-find the phase offset with the fitted model and fit again, this often
     realign_tol: float = 1e-3       # ... while the offset moves by more than this (rad)
     max_noise_ratio: float = 1.5    # a residual RMS above this x the noise's: the fit goes on from its solution
+    step_error: bool = True         # a replay at half the step at the solution: its parameter shift widens the interval
 
 
 @dataclass
@@ -282,6 +286,15 @@ def warm_workers(client: Client, replay: Replay, data: ModelData, source: str) -
             for w in client.scheduler_info()["workers"]]
 
 
+def evaluate_refined(problem: Problem, values: Vector) -> tuple[np.ndarray, int]:
+    """One replay at ``values`` at about half the replay's step (``problem.replay.refined()``), aligned at
+    the problem's offset (a Dask task)."""
+    import copy
+    fine = copy.copy(problem)       # no __post_init__: the measured features are not needed here
+    fine.replay = problem.replay.refined()      # type: ignore[attr-defined]  # Evaluator.refined checks it has one
+    return fine.model_signal(values)
+
+
 def _warm(replay: Replay, data: ModelData, source: str) -> None:
     replay.run_data(data, source)
 
@@ -319,6 +332,7 @@ class Estimate:
     at_bound: bool = False
     targets: tuple[str, ...] = ()   # the concrete paths the parameter stands for
     profile_ok: bool = True         # the cost profile agrees with the interval (within profile_band)
+    step_shift: float = 0.0         # the shift a replay at half the step implies (file units), in the interval
 
     @property
     def label(self) -> str:
@@ -388,6 +402,7 @@ class Evaluator:
         self.cache: dict[Key, np.ndarray] = {}          # parameter values -> the residual's features there
         self.signals: dict[Key, np.ndarray] = {}        # parameter values -> the model signal there
         self.offsets: dict[Key, float] = {}     # parameter values -> the alignment offset found there (realigned)
+        self.fine: dict[Key, np.ndarray] = {}   # parameter values -> the residual of the replay at half the step
         self.replays = 0
         self.diverged = 0
         # where the time goes: rounds of replays (one Evaluator.many or realignment each), their wall
@@ -462,6 +477,21 @@ class Evaluator:
         ev.replays, ev.diverged, ev.timing, ev.offsets = self.replays, self.diverged, self.timing, self.offsets
         ev._store(key, (y, diverged))
         return ev, offset - self.problem.offset
+
+    def refined(self, values: Vector) -> np.ndarray | None:
+        """The residual at ``values`` of the replay at about half the step (``evaluate_refined``; cached), or
+        None when the problem's replay has no ``refined()`` (a closed form: no step)."""
+        if not callable(getattr(self.problem.replay, "refined", None)):
+            return None
+        key = tuple(float(v) for v in values)
+        if key not in self.fine:
+            y, diverged = self._run(evaluate_refined, [key])[0]
+            self.replays += 1
+            self.diverged += diverged
+            self.fine[key] = (self.problem.features(y) - self.target) / self.problem.ref
+            if self.bar is not None:
+                self.bar.update(1)
+        return self.fine[key]
 
     def signal(self, values: Vector) -> np.ndarray:
         """The model signal on the measured samples at ``values`` (replayed if not yet)."""
@@ -598,7 +628,7 @@ def _profile(ev: Evaluator, theta: np.ndarray, est: list[Estimate], bread: np.nd
     for i, e in enumerate(est):
         if not e.identifiable:
             continue
-        half = e.ci_high - e.value
+        half = e.ci_high - e.value - abs(e.step_shift)        # the noise's half-width
         for k in settings.profile_points:
             step = k * half
             vec = theta + np.nan_to_num(bread[:, i] / bread[i, i]) * step     # no shift of a no-effect one
@@ -643,11 +673,20 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client: C
         if ev.diverged:
             raise IdentificationError("the model diverges with its file's values on this bag's drive inputs")
         before = ev.signal(theta0)
+        phases: dict[str, float] = {}       # replay rounds to the end of each phase of the fit
+
+        def phase_ends(name: str) -> None:
+            phases[name] = ev.timing["rounds"] - sum(phases.values())
         fit, jac_count = _multi_start(ev, theta0, params, settings)
+        phase_ends("first fit")
         ev, fit, more, shifts = _realign(ev, fit, params, settings)
         jac_count += more
-        fit, more, fresh = _go_on(ev, fit, theta0, params, settings)
+        phase_ends("realign")
+        step_rms = _step_residual(ev, fit.x * _scales(params)) if settings.step_error else 0.0
+        phase_ends("step error")
+        fit, more, fresh = _go_on(ev, fit, theta0, params, settings, step_rms)
         jac_count += more
+        phase_ends("fresh fits")
         for restarted in range(settings.restarts + 1):
             sol = _solution(ev, fit, params, settings)
             if sol.lower is None or restarted == settings.restarts:
@@ -673,7 +712,10 @@ def identify(problem: Problem, settings: FitSettings | None = None, *, client: C
                     orders=problem.orders, restarts_from_profile=restarted,
                     offset_shifts=[float(v) for v in shifts], offset_file_model=problem.offset,
                     noise=problem.noise, residual_noise_ratio=_noise_ratio(r, problem), fresh_fits=fresh,
-                    timing={**ev.timing, "fit_s": time.perf_counter() - t_start})
+                    step_error_rms=sol.step_rms * ref,
+                    residual_expected_ratio=_noise_ratio(r, problem, sol.step_rms),
+                    timing={**ev.timing, "fit_s": time.perf_counter() - t_start,
+                            "rounds_by_phase": {**phases, "solution": ev.timing["rounds"] - sum(phases.values())}})
     res.info["unit"] = unit
     return res
 
@@ -687,6 +729,7 @@ class Solution(NamedTuple):
     tq: float                       # the interval's t quantile
     lags: int                       # Newey-West lags of the covariance
     lower: np.ndarray | None        # a profile point of lower cost than the solution (None: none)
+    step_rms: float = 0.0           # the residual RMS the replay at half the step no longer has (_step_residual)
 
 
 def _solution(ev: Evaluator, fit: OptimizeResult, params: Sequence[FitParameter], settings: FitSettings) -> Solution:
@@ -704,9 +747,43 @@ def _solution(ev: Evaluator, fit: OptimizeResult, params: Sequence[FitParameter]
     cov, bread, lags = _covariance_of_effective(J, r, 1 if problem.residual == "time" else problem.orders + 1,
                                                 settings.lags, d)
     est, corr = _estimates(params, theta, cov, J, tq, problem.ref, fit.active_mask)
+    shift = _step_shift(ev, theta, r, J, bread) if settings.step_error else np.zeros(n)
+    step_rms = _step_residual(ev, theta) if settings.step_error else 0.0
+    for e, s in zip(est, shift):    # the replay's step error, a bias: added to the noise's half-width
+        e.step_shift = float(s)
+        e.ci_low, e.ci_high = e.ci_low - abs(s), e.ci_high + abs(s)
     _identifiability(est, corr, settings.max_correlation)
     lower = _profile(ev, theta, est, bread, params, settings, ssr)
-    return Solution(theta, r, est, corr, tq, lags, lower)
+    return Solution(theta, r, est, corr, tq, lags, lower, step_rms)
+
+
+def _step_shift(ev: Evaluator, theta: np.ndarray, r: np.ndarray, J: np.ndarray,
+                bread: np.ndarray) -> np.ndarray:
+    """The replay's numerical error at the solution ``theta``: the parameter shift that the replay at
+    half the step implies, delta = -(J^T J)^-1 J^T (r_half - r), file units (the Gauss-Newton step the
+    finer replay's residual would take). Zeros without a refined replay (``Evaluator.refined``); a
+    parameter without effect (``bread`` not finite) is not shifted. For RK4 (fourth order) the error at
+    step h is r_h - r_0 ~ 16/15 (r_h - r_half); where the response loses contact the difference also
+    carries the response's sensitivity to any small change."""
+    rf = ev.refined(theta)
+    if rf is None:
+        return np.zeros(len(theta))
+    shift: np.ndarray = -np.where(np.isfinite(bread), bread, 0.0) @ (J.T @ (rf - r))
+    return shift
+
+
+def _step_residual(ev: Evaluator, theta: np.ndarray) -> float:
+    """The residual RMS (in Problem.ref) that the replay at half the step no longer has at ``theta``:
+    sqrt(max(0, mean r^2 - mean r_half^2)), the replay's step error as far as it shows in the residual
+    (0 without a refined replay). Not the RMS of r_half - r: where the response loses contact, a replay
+    at another step differs from this one as much as at a parameter change of 1e-5 (on the test's
+    +12 % / -20 % / +10 % run, at the rig simulator's own step, 1.5 x the noise's RMS), and that
+    difference is no error of this replay against the rig (docs/identification.md)."""
+    rf = ev.refined(theta)
+    if rf is None:
+        return 0.0
+    r = ev.residual(theta)
+    return math.sqrt(max(0.0, float(np.mean(r ** 2) - np.mean(rf ** 2))))
 
 
 def detectable_errors(problem: Problem, settings: FitSettings | None = None,
@@ -834,15 +911,17 @@ def _realign(ev: Evaluator, fit: OptimizeResult, params: Sequence[FitParameter],
     return ev, fit, jacs, shifts
 
 
-def _noise_ratio(r: np.ndarray, problem: Problem) -> float:
-    """Residual RMS over the RMS the measurement's noise alone leaves (1 at the truth of a right model)."""
-    return float(np.sqrt(np.mean(r ** 2))) / problem.noise_rms()
+def _noise_ratio(r: np.ndarray, problem: Problem, step_rms: float = 0.0) -> float:
+    """Residual RMS over the RMS the measurement's noise alone leaves (1 at the truth of a right model), or
+    with ``step_rms`` (the replay's step error, _step_residual) over the two's root sum of squares."""
+    return float(np.sqrt(np.mean(r ** 2))) / math.hypot(problem.noise_rms(), step_rms)
 
 
 def _go_on(ev: Evaluator, fit: OptimizeResult, theta0: np.ndarray, params: Sequence[FitParameter],
-           settings: FitSettings) -> tuple[OptimizeResult, int, int]:
-    """A fit whose residual is above ``settings.max_noise_ratio`` x the noise's stopped in a local
-    minimum (or the model is wrong): local fits again from the file's values ``theta0`` (now with the
+           settings: FitSettings, step_rms: float = 0.0) -> tuple[OptimizeResult, int, int]:
+    """A fit whose residual is above ``settings.max_noise_ratio`` x what the noise and the replay's
+    step error (``step_rms``, ``_step_residual``; RMS, added in quadrature: independent) leave stopped
+    in a local minimum (or the model is wrong): local fits again from the file's values ``theta0`` (now with the
     offset re-found) and from the solution (a fresh trust region), at most ``settings.restarts``; the
     one of least cost is kept. The cost is rough on the Jacobian's scale where the response loses
     contact, and the trust region shrinks to nothing there, short of the minimum (the
@@ -850,7 +929,7 @@ def _go_on(ev: Evaluator, fit: OptimizeResult, theta0: np.ndarray, params: Seque
     Jacobians, fits run)."""
     jacs = fresh = 0
     for start in (theta0, fit.x * _scales(params))[:settings.restarts]:
-        if not _noise_ratio(fit.fun, ev.problem) > settings.max_noise_ratio:    # NaN (no noise level): done
+        if not _noise_ratio(fit.fun, ev.problem, step_rms) > settings.max_noise_ratio:    # NaN (no noise): done
             break
         new, more = _local_fit(ev, start, params, settings)
         jacs, fresh = jacs + more, fresh + 1

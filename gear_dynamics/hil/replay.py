@@ -69,6 +69,17 @@ class RigReplay:
             settings["max_step"] = float(max_step)
         return dataclasses.replace(self, settings=settings, interpolate=True)
 
+    def refined(self) -> RigReplay:
+        """This replay at about half its RK4 step: twice the steps a mesh period, and the step cap half
+        the step it makes on the sample grid (the sample period over twice ceil(sample period /
+        max_step)), so that a block at the cap takes exactly twice the steps. What a replay at
+        this one's step misses of it is its numerical error (identify's intervals hold its effect)."""
+        T, cap = self.number("sample_period"), self.number("max_step")
+        settings: dict[str, Setting] = {**self.settings,
+                                        "steps_per_mesh_period": 2 * self.count("steps_per_mesh_period"),
+                                        "max_step": T / (2 * max(1, math.ceil(T / cap - 1e-9)))}
+        return dataclasses.replace(self, settings=settings)
+
     def setting(self, name: str) -> Setting:
         """The bag's setting ``name``, else the gear_model node's default (NODE_DEFAULTS)."""
         from gear_dynamics.hil.live_model import NODE_DEFAULTS
