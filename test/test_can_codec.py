@@ -122,6 +122,21 @@ def test_damping_command_clips_to_dbc_range_and_disables_non_finite(db):
         enc.damping_command(1.0, 3, True)
 
 
+def test_a_damping_command_at_the_dbcs_limits_is_sent_as_is_and_not_flagged_saturated(db):
+    dec, enc = _live(db)
+    lo, hi = db.signal_range("DampingCommand", "DampingValue")
+    for value in (lo, hi):
+        frame, clipped = enc.damping_command(value, 1, True)
+        c = dec.decode(RawFrame(frame.arbitration_id, frame.data, 0.01))
+        assert not clipped and c.value == value and not c.saturated and c.enabled and c.unit == 1
+
+
+def test_a_frame_encoded_without_a_counter_is_the_first_frame_of_a_counter_sequence(db):
+    values = {"BrakeTorque": 12.5, "BrakeMode": 1}
+    assert db.encode("BrakeStatus", values) == FrameEncoder(db).encode("BrakeStatus", values).data
+    assert db.encode("BrakeStatus", values) != db.encode("BrakeStatus", values, counter=1)
+
+
 def test_each_rejection_cause(db):
     dec, enc = _live(db)
     good = enc.encode("DriveMotorStatus", {"MotorSpeed": 100.0, "MotorTorque": 1.0}, 0.01)
