@@ -103,19 +103,36 @@ def test_a_record_longer_than_its_chunk_is_damage_not_a_short_message(tmp_path):
 def test_an_empty_private_record_ending_a_chunk_is_skipped_not_damage(tmp_path):
     """MCAP leaves opcodes 0x80-0xff to applications, and a reader skips records it does not know. One
     with an empty body as a chunk's last 9 bytes is a whole record, not a record header cut short."""
+    f = _two_messages_and_after_them_in_their_chunk(tmp_path, struct.pack("<BQ", 0x80, 0))
+    scan = FileScan(f)
+    assert [m[5] for m in scan_file(f, scan)] == [b"a", b"b"] and scan.damage is None
+
+
+def _two_messages_and_after_them_in_their_chunk(tmp_path, extra: bytes):
+    """A one-chunk file of messages b"a", b"b" with ``extra`` appended to its chunk's records."""
     write_bag(tmp_path / "b", [(1000, 1000, 1, b"a"), (2000, 2000, 2, b"b")])
     (f,) = sorted((tmp_path / "b").glob("*.mcap"))
     data = bytearray(f.read_bytes())
     body, length = _chunk(bytes(data))
     size = struct.unpack_from("<Q", data, body + 32)[0]    # the records (uncompressed: no name)
     assert struct.unpack_from("<I", data, body + 28)[0] == 0 and body + 40 + size == body + length
-    data[body + length:body + length] = struct.pack("<BQ", 0x80, 0)
-    struct.pack_into("<Q", data, body - 8, length + 9)     # the chunk record's length
-    struct.pack_into("<QI", data, body + 16, size + 9, 0)  # uncompressed size; CRC 0 (not computed)
-    struct.pack_into("<Q", data, body + 32, size + 9)
+    data[body + length:body + length] = extra
+    struct.pack_into("<Q", data, body - 8, length + len(extra))     # the chunk record's length
+    struct.pack_into("<QI", data, body + 16, size + len(extra), 0)  # uncompressed size; CRC 0 (not computed)
+    struct.pack_into("<Q", data, body + 32, size + len(extra))
     f.write_bytes(bytes(data))
+    return f
+
+
+@pytest.mark.parametrize(("extra", "damage"), [
+    (struct.pack("<BQ", 0x05, 12) + bytes(12), "message record shorter than its fixed fields"),
+    (bytes(8), "record header cut inside chunk")], ids=["short-message", "cut-header"])
+def test_a_chunk_ending_in_a_short_message_record_or_a_cut_record_header_is_damage(tmp_path, extra, damage):
+    """A message record needs its 22 bytes of channel, sequence and times; a record header, 9 bytes. Short
+    ones are the chunk's damage (none of its messages used), not a struct error escaping the reader."""
+    f = _two_messages_and_after_them_in_their_chunk(tmp_path, extra)
     scan = FileScan(f)
-    assert [m[5] for m in scan_file(f, scan)] == [b"a", b"b"] and scan.damage is None
+    assert list(scan_file(f, scan)) == [] and damage in str(scan.damage)
 
 
 @pytest.mark.parametrize("junk", [b"# not a bag\n" * 4, b"\x89MCA"], ids=["text", "cut-in-magic"])
