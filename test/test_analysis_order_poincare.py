@@ -178,6 +178,15 @@ def test_an_empty_window_has_an_empty_section():
     assert len(s) == 0 and s.points().shape == (0, 2)
 
 
+def test_an_empty_section_has_no_returns_and_no_period():
+    """A window without a crossing (a mesh at standstill) gives an empty section: every p-step return
+    distance is inf, the period 0, for the (DTE, rate) points of a section as for a single coordinate."""
+    empty = poincare_section(np.zeros(0), np.zeros(0), np.zeros(0), 1e-4).points()
+    for points in (empty, np.zeros(0)):
+        assert np.all(np.isinf(return_distances(points, max_period=8))) and len(return_distances(points)) == 64
+        assert poincare_period(points) == 0
+
+
 @pytest.mark.parametrize("step, period", [(1.8e-3, 1), (2.2e-3, 2)])
 def test_returns_below_a_tenth_of_the_tolerance_are_noise_and_the_smallest_period_stands(step, period):
     """An exact period-2 section (best return 0) whose two points lie ``step`` apart: below a tenth of
