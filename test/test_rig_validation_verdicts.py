@@ -111,6 +111,19 @@ def test_the_models_delay_is_found_to_a_tenth_of_a_sample_up_to_the_end_of_the_s
     assert delay * FS == pytest.approx(lag, abs=0.1)
 
 
+@pytest.mark.parametrize("lag", [0.06, -0.2])
+def test_a_model_delayed_beyond_the_search_range_is_found_at_its_end_not_past_it(lag):
+    """A smooth step and the model the same step ``lag`` s later, beyond the +-0.05 s range: the
+    correlation still rises towards the range's end, and the delay reported is that end, 500 samples
+    exactly (no parabola through a peak that is not one)."""
+    from gear_dynamics.analysis.rig_validation import find_delay
+
+    def x(t):
+        return np.tanh((t - 0.5) / 0.01)
+    delay = find_delay(Signal(T, x(T), None, None, "dte"), Signal(T, x(T - lag), None, None, "dte"), 0.05)
+    assert delay * FS == pytest.approx(math.copysign(500.0, lag), abs=1e-6)
+
+
 def test_the_reports_figures_get_the_measurement_and_the_model(measured):
     """The traces the report draws (time domain, spectra, coherence) are the measured samples over the
     compared window and the delay-aligned model, here one 30 % too large: not one of them twice."""
