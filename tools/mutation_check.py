@@ -150,7 +150,14 @@ def mutants_of(module: str) -> list[Mutant]:
     source = (ROOT / "gear_dynamics" / module).read_text()
     tree = ast.parse(source)
     protected = _protected_lines(tree)
-    found = _token_mutants(module, source, protected) + _ast_mutants(module, source, tree)
+    structural = _ast_mutants(module, source, tree)
+    # a subscript's constant is also a number token: ``x[0]`` -> ``x[1]`` comes out of both kinds. One
+    # changed line is one mutant (counted once, sampled once), named by its AST kind (a swapped index)
+    found, seen = [], set()
+    for m in structural + _token_mutants(module, source, protected):
+        if (m.line, m.after) not in seen:
+            seen.add((m.line, m.after))
+            found.append(m)
     drawing = _protected_lines(ast.Module([n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
                                            and n.name.endswith(DRAWING)], []))
     return [m for m in found if (m.line not in protected or m.kind == "dropped check") and m.line not in drawing]
