@@ -124,6 +124,17 @@ def test_a_model_delayed_beyond_the_search_range_is_found_at_its_end_not_past_it
     assert delay * FS == pytest.approx(math.copysign(500.0, lag), abs=1e-6)
 
 
+def test_an_nrmse_equal_to_its_limit_passes():
+    """The NRMSE verdict is 'at most max_nrmse' (the report prints '<='): a square wave of +-1 and the
+    model +-1.5, not shifted (max_delay_s 0: no search), have an NRMSE of exactly 0.5 in binary floats;
+    it passes a 0.5 limit and fails one a step of the float below it."""
+    t = np.arange(64) * 1e-3
+    x = np.where(np.arange(64) % 8 < 4, 1.0, -1.0)
+    for limit, verdict in ((0.5, "PASS"), (np.nextafter(0.5, 0.0), "FAIL")):
+        res = compare(Signal(t, x), Signal(t, 1.5 * x), Thresholds(max_nrmse=limit, max_delay_s=0.0))
+        assert (res.time.delay_s, res.time.nrmse, res.time.verdict_nrmse) == (0.0, 0.5, verdict)
+
+
 def test_the_reports_figures_get_the_measurement_and_the_model(measured):
     """The traces the report draws (time domain, spectra, coherence) are the measured samples over the
     compared window and the delay-aligned model, here one 30 % too large: not one of them twice."""
