@@ -161,6 +161,20 @@ def test_a_non_finite_sample_rejects_the_block_and_resets():
 
 
 
+def test_after_a_rejected_block_the_commands_slew_from_zero_the_value_the_actuator_was_sent():
+    """A non-finite block is answered with zeros; the next block's commands start from 0 under the
+    slew-rate limit (1 N a sample here), not from the command before the rejected block."""
+    x, r = stream(300)
+    fb = DelayFeedback(H, 2.0e7, 0.0, displacement_delay=0.0, velocity_delay=0.0, rate_limit=1.0e4)
+    first = fb.process(0, x[:100], r[:100])
+    assert first.command[-1] == pytest.approx(100.0)                  # slewed up 1 N a sample (target 240 N)
+    bad = x[100:150].copy()
+    bad[0] = np.nan
+    assert np.all(fb.process(100, bad, r[100:150]).command == 0)
+    after = fb.process(150, x[150:300], r[150:300])
+    np.testing.assert_allclose(after.command[:5], [1.0, 2.0, 3.0, 4.0, 5.0], rtol=1e-12)
+
+
 def test_the_law_counts_every_block_it_answered_and_each_history_reset():
     """A fresh law has answered 0 blocks; a block, a gap (history reset), a non-finite block (reset,
     commands zeroed) and an empty block are 4 blocks and 2 resets."""
