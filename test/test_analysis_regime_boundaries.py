@@ -41,3 +41,16 @@ def test_sixteen_samples_and_one_and_a_half_cycles_make_a_spectrum():
     assert len(order_spectrum(np.cos(phi[:15]), phi[:15], 1e-3).orders) == 0
     stalled = np.concatenate([phi, np.full(3, phi[-1])])  # a phase that stops: the 16 advancing samples are kept
     assert order_spectrum(np.cos(stalled), stalled, 1e-3).revolutions == 1.0
+
+
+def test_the_direction_of_rotation_is_the_phases_net_advance_over_the_window():
+    """A phase that runs forward 30 cycles in 600 samples, then back in 400 to just past its start
+    (0.05 rad, less than one sample's advance of 0.31 rad), has advanced over the window: its spectrum
+    is the forward run's; one ending just before its start (-0.05 rad) is the mirrored backward run's."""
+    fwd = np.linspace(0.0, 60 * math.pi, 600)
+    for end, run, sign in ((0.05, slice(0, 600), 1.0), (-0.05, slice(599, None), -1.0)):
+        phi = np.concatenate([fwd, np.linspace(fwd[-1], end, 401)[1:]])
+        x = np.cos(3 * phi)
+        got, want = order_spectrum(x, phi, 1e-3), order_spectrum(x[run], sign * phi[run], 1e-3)
+        assert got.revolutions == want.revolutions >= 29 and len(want.amplitudes) == len(x[run]) // 2 + 1
+        np.testing.assert_array_equal(got.amplitudes, want.amplitudes)
