@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
@@ -82,10 +82,10 @@ class DormandPrince:
         return f"rtol {self.rtol:g}, atol {self.atol:g}"
 
     def __post_init__(self) -> None:
-        for field in ("rtol", "atol"):
-            v = getattr(self, field)
+        for key in ("rtol", "atol"):
+            v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ModelError(f"DormandPrince.{field} = {v!r}: expected a tolerance > 0")
+                raise ModelError(f"DormandPrince.{key} = {v!r}: expected a tolerance > 0")
         if self.rtol < MIN_RTOL:
             raise ModelError(f"DormandPrince.rtol = {self.rtol!r}: expected >= {MIN_RTOL:g} (machine precision)")
         if not (self.max_step > 0):
@@ -158,70 +158,101 @@ def solver_for(model: CompiledModel, overrides: Mapping[str, object] | None = No
     at (default: the model's initial state and drive values). See the module docstring for
     the precedence.
     """
-    from gear_dynamics.model.timing import step_for_mesh
-
-    spec = model.spec
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
     unknown = set(given) - set(OPTIONS)
     if unknown:
         raise ModelError(f"unknown solver options {sorted(unknown)}: expected some of {', '.join(OPTIONS)}")
-    names = dict(names or {})
-    opts = dict(spec.solver)
+    opts = dict(model.spec.solver)
     file_num = {k: v for k, v in opts.items() if not isinstance(v, str)}    # the file's numbers (parsed)
-
-    def err(key: str, value: object, expected: str, from_model: bool = False) -> ConfigError:
-        if from_model:
-            return ConfigError(spec.source, f"solver.{key}", value, expected)
-        return ConfigError(source, names.get(key, key), value, expected)
-
-    def positive(key: str, value: object, what: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                or value <= 0:
-            raise err(key, value, f"a finite {what} > 0")
-        return float(value)
-
-    num: dict[str, float] = {}          # the overrides' numbers, checked
-    for key in ("dt", "rtol", "atol", "sample_period"):
-        if key in given:
-            num[key] = positive(key, given[key], "tolerance" if key in ("rtol", "atol") else "time")
-    if "steps_per_mesh_period" in given:
-        n = given["steps_per_mesh_period"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < MIN_STEPS_PER_MESH_PERIOD:
-            raise err("steps_per_mesh_period", n, f"an integer >= {MIN_STEPS_PER_MESH_PERIOD} "
-                      "(RK4 needs at least that many steps to follow one mesh period)")
-        num["steps_per_mesh_period"] = n
+    request = _SolverRequest(model, given, file_num=file_num,
+                             names=dict(names or {}), source=source, y=y, drive_values=drive_values)
+    request.check_overrides()
     method = given.get("method", opts.get("method", "rk4"))
     if not isinstance(method, str) or method not in METHODS:
-        raise err("method", method, "one of " + ", ".join(METHODS))
-
-    def mesh_step(n_steps: float) -> float:
-        return step_for_mesh(model, int(n_steps), y, drive_values)
-
-    solver: Solver
-    if METHODS[method].fixed_step:
-        if "dt" in num:
-            dt = num["dt"]
-        elif "steps_per_mesh_period" in num:
-            dt = mesh_step(num["steps_per_mesh_period"])
-        elif "dt" in file_num:
-            dt = file_num["dt"]
-        else:
-            dt = mesh_step(file_num.get("steps_per_mesh_period", DEFAULT_STEPS_PER_MESH_PERIOD))
-        solver = RK4(dt=float(dt))
-        sample = num.get("sample_period", file_num.get("sample_period", dt))
-        if whole_multiple(sample, dt) is None:
-            key = "sample_period"
-            raise err(key, sample, f"a whole multiple of the RK4 step {dt:.9g}", from_model=key not in given)
-    else:
-        rtol = num.get("rtol", file_num.get("rtol", DEFAULT_RTOL))
-        atol = num.get("atol", file_num.get("atol", DEFAULT_ATOL))
-        if rtol < MIN_RTOL:
-            raise err("rtol", rtol, f"a tolerance >= {MIN_RTOL:g} (machine precision)", from_model="rtol" not in given)
-        solver = DormandPrince(rtol=float(rtol), atol=float(atol))
-        sample = (num.get("sample_period") or file_num.get("sample_period") or num.get("dt") or file_num.get("dt")
-                  or mesh_step(DEFAULT_STEPS_PER_MESH_PERIOD))
+        raise request.err("method", method, "one of " + ", ".join(METHODS))
+    solver, sample = _rk4_for(request) if METHODS[method].fixed_step else _dormand_prince_for(request)
     check_feedback_fits(model, solver)
     return solver, float(sample)
+
+
+@dataclass
+class _SolverRequest:
+    """What solver_for chooses from: the overrides given (``num``: their numbers, checked) and the
+    model file's numbers (``file_num``, parsed), with where each comes from for the error messages."""
+    model: CompiledModel
+    given: dict[str, object]
+    file_num: dict[str, float]
+    names: dict[str, str]
+    source: str
+    y: np.ndarray | None
+    drive_values: Sequence[float] | np.ndarray | None
+    num: dict[str, float] = field(default_factory=dict)
+
+    def err(self, key: str, value: object, expected: str, from_model: bool = False) -> ConfigError:
+        if from_model:
+            return ConfigError(self.model.spec.source, f"solver.{key}", value, expected)
+        return ConfigError(self.source, self.names.get(key, key), value, expected)
+
+    def positive(self, key: str, value: object, what: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or value <= 0:
+            raise self.err(key, value, f"a finite {what} > 0")
+        return float(value)
+
+    def check_overrides(self) -> None:
+        """Fill ``num`` with the overrides' numbers, each checked (steps per mesh period: an integer
+        >= MIN_STEPS_PER_MESH_PERIOD)."""
+        for key in ("dt", "rtol", "atol", "sample_period"):
+            if key in self.given:
+                self.num[key] = self.positive(key, self.given[key],
+                                              "tolerance" if key in ("rtol", "atol") else "time")
+        if "steps_per_mesh_period" in self.given:
+            n = self.given["steps_per_mesh_period"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < MIN_STEPS_PER_MESH_PERIOD:
+                raise self.err("steps_per_mesh_period", n, f"an integer >= {MIN_STEPS_PER_MESH_PERIOD} "
+                               "(RK4 needs at least that many steps to follow one mesh period)")
+            self.num["steps_per_mesh_period"] = n
+
+    def mesh_step(self, n_steps: float) -> float:
+        """The step of ``n_steps`` per period of the fastest mesh (at ``y`` and ``drive_values``)."""
+        from gear_dynamics.model.timing import step_for_mesh
+        return step_for_mesh(self.model, int(n_steps), self.y, self.drive_values)
+
+
+def _rk4_for(request: _SolverRequest) -> tuple[RK4, float]:
+    """The RK4 step by the precedence of the module docstring, and a sample period that is a whole
+    multiple of it."""
+    num, file_num = request.num, request.file_num
+    if "dt" in num:
+        dt = num["dt"]
+    elif "steps_per_mesh_period" in num:
+        dt = request.mesh_step(num["steps_per_mesh_period"])
+    elif "dt" in file_num:
+        dt = file_num["dt"]
+    else:
+        dt = request.mesh_step(file_num.get("steps_per_mesh_period", DEFAULT_STEPS_PER_MESH_PERIOD))
+    solver = RK4(dt=float(dt))
+    sample = num.get("sample_period", file_num.get("sample_period", dt))
+    if whole_multiple(sample, dt) is None:
+        key = "sample_period"
+        raise request.err(key, sample, f"a whole multiple of the RK4 step {dt:.9g}",
+                          from_model=key not in request.given)
+    return solver, sample
+
+
+def _dormand_prince_for(request: _SolverRequest) -> tuple[DormandPrince, float]:
+    """Dormand-Prince with the tolerances by the precedence of the module docstring, and its sample period:
+    given, an explicit ``dt``, or 64 samples per mesh period."""
+    num, file_num = request.num, request.file_num
+    rtol = num.get("rtol", file_num.get("rtol", DEFAULT_RTOL))
+    atol = num.get("atol", file_num.get("atol", DEFAULT_ATOL))
+    if rtol < MIN_RTOL:
+        raise request.err("rtol", rtol, f"a tolerance >= {MIN_RTOL:g} (machine precision)",
+                          from_model="rtol" not in request.given)
+    solver = DormandPrince(rtol=float(rtol), atol=float(atol))
+    sample = (num.get("sample_period") or file_num.get("sample_period") or num.get("dt") or file_num.get("dt")
+              or request.mesh_step(DEFAULT_STEPS_PER_MESH_PERIOD))
+    return solver, sample
 
 
 def check_feedback_fits(model: CompiledModel, solver: Solver, spacing: float | None = None) -> None:
