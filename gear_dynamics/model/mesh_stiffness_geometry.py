@@ -114,7 +114,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, TypedDict, overload
+from typing import Literal, NamedTuple, TypedDict, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -241,13 +241,22 @@ class GearPairGeometry:
     bore_radius_gear_m: float | None = None
 
     def __post_init__(self) -> None:
-        def number(name: str) -> float:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(v)):
-                raise _bad(name, v, "a finite number")
-            return float(v)
+        self._check_ranges()
+        self._check_bores()
+        self._check_teeth()
+        self._check_contact_on_involutes()
 
+    def _number(self, name: str) -> float:
+        """Field ``name`` as a float, refused unless a finite number."""
+        v = getattr(self, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(float(v)):
+            raise _bad(name, v, "a finite number")
+        return float(v)
+
+    def _check_ranges(self) -> None:
+        """Each input on its own: tooth numbers, module, widths, angles, coefficients and material in range."""
+        number = self._number
         for name in ("teeth_pinion", "teeth_gear"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 5:
@@ -274,14 +283,20 @@ class GearPairGeometry:
             raise _bad("youngs_modulus_Pa", self.youngs_modulus_Pa, "Pa in [1e9, 1e13] (steel 2.068e11)")
         if not 0.0 <= number("poisson_ratio") < 0.5:
             raise _bad("poisson_ratio", self.poisson_ratio, "a value in [0, 0.5)")
+
+    def _check_bores(self) -> None:
+        """Bore radii, when given, > 0 and inside the root circle."""
         for name, z, x in (("bore_radius_pinion_m", self.teeth_pinion, self.profile_shift_pinion),
                            ("bore_radius_gear_m", self.teeth_gear, self.profile_shift_gear)):
             v = getattr(self, name)
             if v is None:
                 continue
             r_f = self._gear(z, x)["r_f"]
-            if number(name) <= 0 or v >= r_f:
+            if self._number(name) <= 0 or v >= r_f:
                 raise _bad(name, v, f"None or a bore radius in m with 0 < r < root radius {r_f:.6g}")
+
+    def _check_teeth(self) -> None:
+        """Each gear's tooth: a positive root radius, and not pointed at the tip."""
         for z, x, who in ((self.teeth_pinion, self.profile_shift_pinion, "pinion"),
                           (self.teeth_gear, self.profile_shift_gear, "gear")):
             g = self._gear(z, x)
@@ -289,7 +304,9 @@ class GearPairGeometry:
                 raise _bad(f"teeth_{who}", z, "enough teeth for a positive root radius")
             if g["alpha_2"] - _inv(math.acos(g["r_b"] / g["r_a"])) <= 0:
                 raise _bad(f"profile_shift_{who}", x, f"a shift that does not make the {who} tooth pointed")
-        # Mesh feasibility: the contact must stay on the involute of both teeth.
+
+    def _check_contact_on_involutes(self) -> None:
+        """Mesh feasibility: the contact must stay on the involute of both teeth."""
         m = self._mesh()
         for who, s_start, g in (("pinion", m["s_A"], m["g1"]), ("gear", m["T1T2"] - m["s_B"], m["g2"])):
             if s_start <= 0:
@@ -382,12 +399,36 @@ def tooth_compliance_terms(gear: GearDims, tan_alpha_c: npt.ArrayLike, E: float,
     Formulas and sources: module docstring.
     """
     tc = np.asarray(tan_alpha_c, dtype=float)
-    r_b, r_f, a2 = gear["r_b"], gear["r_f"], gear["alpha_2"]
+    r_b, a2 = gear["r_b"], gear["alpha_2"]
     G = E / (2.0 * (1.0 + nu))
     a1 = tc - a2                                          # load angle alpha_1
     ca, sa = np.cos(a1), np.sin(a1)
     d_c = r_b * ((a1 + a2) * sa + ca - math.cos(a2))      # contact height above the base point
     h_c = r_b * ((a1 + a2) * ca - sa)                     # half thickness at the contact
+    load = _ToothLoad(alpha_1=a1, cos=ca, sin=sa, height=d_c, half_thickness=h_c)
+    inv_a, inv_b, inv_s = _beam_compliances(gear, load, E, G)
+    inv_f = _fillet_foundation_compliance(gear, load, E, r_bore)
+    return {"a": inv_a, "b": inv_b, "s": inv_s, "f": inv_f}
+
+
+class _ToothLoad(NamedTuple):
+    """Where the mesh force acts on a tooth (arrays, one element per contact point): the load angle
+    alpha_1 (rad), its cosine and sine, the contact's height above the base point and the tooth's half
+    thickness there (m)."""
+    alpha_1: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+    height: np.ndarray
+    half_thickness: np.ndarray
+
+
+def _beam_compliances(gear: GearDims, load: _ToothLoad, E: float, G: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tooth's axial, bending and shear compliances (per unit width) as a cantilever of variable
+    section: the involute part by Gauss-Legendre, the straight-sided piece below the base circle in closed
+    form."""
+    r_b, r_f, a2 = gear["r_b"], gear["r_f"], gear["alpha_2"]
+    a1, ca, sa, d_c, h_c = load
     if r_f >= r_b:
         alpha_lo = math.tan(math.acos(r_b / r_f)) - a2    # involute meets the root circle
         L_rect = 0.0
@@ -417,7 +458,13 @@ def tooth_compliance_terms(gear: GearDims, tan_alpha_c: npt.ArrayLike, E: float,
         inv_b = inv_b + (((ca * u1 - sa * h_c) ** 3 - (ca * u0 - sa * h_c) ** 3) / (3.0 * ca)) / (E * I_r)
         inv_s = inv_s + 1.2 * ca ** 2 * L_rect / (G * A_r)
         inv_a = inv_a + sa ** 2 * L_rect / (E * A_r)
-    # Sainsot et al. 2004 fillet foundation
+    return inv_a, inv_b, inv_s
+
+
+def _fillet_foundation_compliance(gear: GearDims, load: _ToothLoad, E: float, r_bore: float) -> np.ndarray:
+    """The fillet-foundation compliance (per unit width) of Sainsot et al. 2004."""
+    r_b, r_f, a2 = gear["r_b"], gear["r_f"], gear["alpha_2"]
+    a1, ca, sa, _, h_c = load
     theta_f = gear["theta_f"]
     h_f = r_f / r_bore
     basis = np.array([1.0 / theta_f ** 2, h_f ** 2, h_f / theta_f, 1.0 / theta_f, h_f, 1.0])
@@ -425,8 +472,8 @@ def tooth_compliance_terms(gear: GearDims, tan_alpha_c: npt.ArrayLike, E: float,
     X_c = r_b * (ca + (a1 + a2) * sa)                     # contact point, from the gear centre
     u_f = X_c - h_c * np.tan(a1) - r_f
     S_f = 2.0 * r_f * theta_f
-    inv_f = ca ** 2 / E * (Ls * (u_f / S_f) ** 2 + Ms * (u_f / S_f) + Ps * (1.0 + Qs * np.tan(a1) ** 2))
-    return {"a": inv_a, "b": inv_b, "s": inv_s, "f": inv_f}
+    inv_f: np.ndarray = ca ** 2 / E * (Ls * (u_f / S_f) ** 2 + Ms * (u_f / S_f) + Ps * (1.0 + Qs * np.tan(a1) ** 2))
+    return inv_f
 
 
 def _bore(gear: GearDims, value: float | None) -> float:
