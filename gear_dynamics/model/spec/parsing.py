@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -72,11 +72,7 @@ def parse_model(data: dict[str, Any], source: str = "<model>") -> ModelSpec:
     head.reject_unknown({"name", "units", "description", "scales", "runaway_limit"})
     name = head.string("name")
     units = head.choice("units", Units)
-    scales: dict[str, float] = {}
-    if head.has("scales"):
-        sc = head.section("scales")
-        for k in sc.data:
-            scales[k] = sc.number(k, min=0, min_exclusive=True)
+    scales = _parse_scales(head)
 
     dofs, base_radius = _parse_bodies(top)
     names = [d.name for d in dofs]
@@ -103,6 +99,27 @@ def parse_model(data: dict[str, Any], source: str = "<model>") -> ModelSpec:
     feedback = tuple(_parse_feedback(s, ref, meshes_by_name) for s in top.sections("feedback", []))
     _unique(top, "feedback", [f.name for f in feedback])
 
+    pos, vel = _parse_initial_conditions(top, ref)
+    solver = parse_solver(top.section("solver")) if top.has("solver") else {}
+    return ModelSpec(name=name, units=units, description=head.string("description", name),
+                     source=source, scales=scales, dofs=tuple(dofs), base_radius=base_radius,
+                     couplings=couplings, bearings=bearings, meshes=meshes, loads=loads, drives=drives,
+                     feedback=feedback, initial_position=pos, initial_velocity=vel, solver=solver,
+                     runaway_limit=head.number("runaway_limit", 1e9, min=0, min_exclusive=True))
+
+
+def _parse_scales(head: Section) -> dict[str, float]:
+    """``model.scales``: each a scale > 0 (a dimensionless model's units, e.g. ``stiffness_N_per_m``)."""
+    scales: dict[str, float] = {}
+    if head.has("scales"):
+        sc = head.section("scales")
+        for k in sc.data:
+            scales[k] = sc.number(k, min=0, min_exclusive=True)
+    return scales
+
+
+def _parse_initial_conditions(top: Section, ref: DofRef) -> tuple[dict[str, float], dict[str, float]]:
+    """``initial_conditions``: the initial position and velocity of each DOF named (0 where not given)."""
     pos: dict[str, float] = {}
     vel: dict[str, float] = {}
     if top.has("initial_conditions"):
@@ -113,12 +130,7 @@ def parse_model(data: dict[str, Any], source: str = "<model>") -> ModelSpec:
             entry.reject_unknown({"position", "velocity"})
             pos[dof_name] = entry.number("position", 0.0)
             vel[dof_name] = entry.number("velocity", 0.0)
-    solver = parse_solver(top.section("solver")) if top.has("solver") else {}
-    return ModelSpec(name=name, units=units, description=head.string("description", name),
-                     source=source, scales=scales, dofs=tuple(dofs), base_radius=base_radius,
-                     couplings=couplings, bearings=bearings, meshes=meshes, loads=loads, drives=drives,
-                     feedback=feedback, initial_position=pos, initial_velocity=vel, solver=solver,
-                     runaway_limit=head.number("runaway_limit", 1e9, min=0, min_exclusive=True))
+    return pos, vel
 
 
 MIN_STEPS_PER_MESH_PERIOD = 4    # below this RK4 cannot resolve the mesh period at all
@@ -316,7 +328,35 @@ def _parse_mesh(sec: Section, ref: DofRef, base_radius: dict[str, float], inerti
     stiffness = _parse_stiffness(sec, k_scale)
     te = parse_series(sec.section("transmission_error")) if sec.has("transmission_error") else FourierSeries()
     backlash = sec.number("backlash_half", 0.0, min=0)
+    phase = _parse_mesh_phase(sec, ref, generic, zp, pinion_dof)
 
+    if generic:
+        lines = tuple(_parse_line(s, ref) for s in sec.sections("lines"))
+        if not lines:
+            raise sec.error("lines", [], "at least one line")
+        _unique(sec, "lines", [ln.name for ln in lines])
+    else:
+        # a geared mesh: its spin DOFs and tooth counts were read above
+        assert pinion_dof is not None and gear_dof is not None and zp is not None and zg is not None
+        lines = geometric_lines(sec, mtype, pinion, gear, pinion_dof, gear_dof, ref, base_radius)
+        gears = {pinion: (pinion_dof, zp), gear: (gear_dof, zg)}
+    lines = tuple(resolve_line(sec, line, stiffness, backlash, inertia) for line in lines)
+    faults = () if generic else parse_tooth_faults(sec, gears, _stiffness_geometry(sec))
+    return Mesh(name, mtype, pinion, gear, zp, zg, pinion_dof, gear_dof, phase.dof, phase.frequency, phase.offset_rad,
+                stiffness, te, lines, faults)
+
+
+class _MeshPhase(NamedTuple):
+    """What a mesh's phase runs on: a DOF's angle (x the pinion teeth) or a frequency, and its offset (rad)."""
+    dof: str | None
+    frequency: float | None
+    offset_rad: float
+
+
+def _parse_mesh_phase(sec: Section, ref: DofRef, generic: bool, zp: int | None, pinion_dof: str | None
+                      ) -> _MeshPhase:
+    """A mesh's ``phase``: exactly one of a DOF (angle-periodic) or a frequency (time-periodic); a geared
+    mesh without it runs on the pinion's angle, a generic mesh must give it."""
     phase_dof, freq, phase0 = None, None, 0.0
     if sec.has("phase"):
         ph = sec.section("phase")
@@ -336,21 +376,7 @@ def _parse_mesh(sec: Section, ref: DofRef, base_radius: dict[str, float], inerti
         raise sec.error("phase", "<missing>", "phase: {dof: ...} or {frequency: ...} for a generic mesh")
     else:
         phase_dof = pinion_dof
-
-    if generic:
-        lines = tuple(_parse_line(s, ref) for s in sec.sections("lines"))
-        if not lines:
-            raise sec.error("lines", [], "at least one line")
-        _unique(sec, "lines", [ln.name for ln in lines])
-    else:
-        # a geared mesh: its spin DOFs and tooth counts were read above
-        assert pinion_dof is not None and gear_dof is not None and zp is not None and zg is not None
-        lines = geometric_lines(sec, mtype, pinion, gear, pinion_dof, gear_dof, ref, base_radius)
-        gears = {pinion: (pinion_dof, zp), gear: (gear_dof, zg)}
-    lines = tuple(resolve_line(sec, line, stiffness, backlash, inertia) for line in lines)
-    faults = () if generic else parse_tooth_faults(sec, gears, _stiffness_geometry(sec))
-    return Mesh(name, mtype, pinion, gear, zp, zg, pinion_dof, gear_dof, phase_dof, freq, phase0, stiffness, te,
-                lines, faults)
+    return _MeshPhase(phase_dof, freq, phase0)
 
 
 def _dataclass_section(sec: Section, key: str, cls: type[D]) -> D:
