@@ -14,13 +14,18 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gear_dynamics.cli._toolkit import emit
 from gear_dynamics.errors import ConfigError
 from gear_dynamics.flags import count, positive
+
+if TYPE_CHECKING:
+    from gear_dynamics.analysis.window_analysis import WindowAnalysis
 
 CONTACT_STATES = (-1, 0, 1)        # back side, separated, drive side (MeshStateBlock.contact_state)
 
@@ -138,61 +143,100 @@ def _bag_arrays(path, topic, mesh):
     return {k: np.concatenate(v) for k, v in parts.items()}, dt, mesh
 
 
+@dataclass(frozen=True)
+class SeriesAnalysis:
+    """What `run` reports on one series: where it came from, its indicators, and the window verdict
+    (`analyze_window`'s result) when every mesh column is known, else None."""
+    source: str
+    indicators: dict
+    window: WindowAnalysis | None
+
+
 def run(args) -> int:
-    from gear_dynamics.analysis.window_analysis import analyze_window
     path = Path(args.input)
     if not path.exists():
         raise ConfigError(str(path), "input", str(path), "an existing CSV file or bag")
-    window = None
     if args.topic or path.is_dir() or path.suffix == ".mcap":
-        if not args.topic:
-            raise ConfigError(str(path), "--topic", None, "the MeshStateBlock topic to analyse")
-        arr, dt, mesh = _bag_arrays(path, args.topic, args.mesh)
-        source = f"{path}:{args.topic}[{mesh}]"
-        ind = series_indicators(arr["dte"], dt, arr["mesh_phase"], arr["dte_rate"], arr["contact_state"], args.stride,
-                                source)
-        window = analyze_window(arr["dte"], arr["dte_rate"], arr["mesh_force"], arr["pinion_speed"],
-                                arr["mesh_phase"], arr["contact_state"].astype(np.int8), dt)
+        analysis = _analyse_bag(args, path)
     else:
-        cols = read_csv_columns(path)
-        if not args.column:
-            raise ConfigError(str(path), "--column", None, f"the series column ({sorted(cols)})")
-        x = _column(cols, args.column, path, "--column")
-        if args.time_column:
-            t = _column(cols, args.time_column, path, "--time-column")
-            d = np.diff(t)
-            dt = float(np.mean(d)) if len(d) else math.nan
-            if not (dt > 0) or np.max(np.abs(d - dt)) > 1e-6 * dt:
-                raise ConfigError(str(path), "--time-column", args.time_column, "uniformly increasing times")
-        elif args.sample_period:
-            dt = args.sample_period
-        else:
-            raise ConfigError(str(path), "--time-column/--sample-period", None, "one of them")
-        get = lambda name, flag: _column(cols, name, path, flag) if name else None  # noqa: E731
-        phase, rate = get(args.phase_column, "--phase-column"), get(args.rate_column, "--rate-column")
-        contact = get(args.contact_column, "--contact-column")
-        if contact is not None and not np.isin(contact, CONTACT_STATES).all():
-            bad = contact[~np.isin(contact, CONTACT_STATES)][0]
-            raise ConfigError(str(path), "--contact-column", f"{args.contact_column} value {bad:g}",
-                              "contact states -1 (back side), 0 (separated), +1 (drive side)")
-        source = f"{path}:{args.column}"
-        ind = series_indicators(x, dt, phase, rate, contact, args.stride, source)
-        if phase is not None and contact is not None:
-            force = cols.get("force", cols.get("mesh_force", np.zeros_like(x)))
-            speed = cols.get("pinion_speed", np.full_like(x, np.nan))
-            window = analyze_window(x, rate if rate is not None else np.gradient(x, dt), force, speed, phase,
-                                    contact.astype(np.int8), dt)
-    summary = {"command": "chaos", "source": source, **ind}
-    if window is not None:
-        from gear_dynamics.analysis.sweep import VERDICTS
-        summary["verdict"] = VERDICTS.get(window.verdict, "unknown")
-        summary["verdict_reason"] = window.verdict_reason
-        summary["convergence"] = {"section_samples": int(window.section_sample_count),
-                                  "converged": bool(window.converged),
-                                  "period": [int(window.poincare_period), int(window.poincare_period_half)],
-                                  "zero_one_k": [_finite(window.zero_one_test_k), _finite(window.zero_one_test_k_half)],
-                                  "lyapunov": [_finite(window.largest_lyapunov_exponent),
-                                               _finite(window.largest_lyapunov_exponent_half)]}
+        analysis = _analyse_csv(args, path)
+    summary = {"command": "chaos", "source": analysis.source, **analysis.indicators}
+    if analysis.window is not None:
+        summary.update(_verdict_summary(analysis.window))
+    emit(args, summary, _report_lines(analysis, summary))
+    return 0
+
+
+def _analyse_bag(args, path: Path) -> SeriesAnalysis:
+    """The indicators and the window verdict of a bag topic's MeshStateBlock series (one mesh)."""
+    from gear_dynamics.analysis.window_analysis import analyze_window
+    if not args.topic:
+        raise ConfigError(str(path), "--topic", None, "the MeshStateBlock topic to analyse")
+    arr, dt, mesh = _bag_arrays(path, args.topic, args.mesh)
+    source = f"{path}:{args.topic}[{mesh}]"
+    ind = series_indicators(arr["dte"], dt, arr["mesh_phase"], arr["dte_rate"], arr["contact_state"], args.stride,
+                            source)
+    window = analyze_window(arr["dte"], arr["dte_rate"], arr["mesh_force"], arr["pinion_speed"],
+                            arr["mesh_phase"], arr["contact_state"].astype(np.int8), dt)
+    return SeriesAnalysis(source, ind, window)
+
+
+def _analyse_csv(args, path: Path) -> SeriesAnalysis:
+    """The indicators of a CSV column; the window verdict too when its phase and contact columns are given."""
+    from gear_dynamics.analysis.window_analysis import analyze_window
+    cols = read_csv_columns(path)
+    if not args.column:
+        raise ConfigError(str(path), "--column", None, f"the series column ({sorted(cols)})")
+    x = _column(cols, args.column, path, "--column")
+    dt = _csv_sample_period(args, cols, path)
+    get = lambda name, flag: _column(cols, name, path, flag) if name else None  # noqa: E731
+    phase, rate = get(args.phase_column, "--phase-column"), get(args.rate_column, "--rate-column")
+    contact = get(args.contact_column, "--contact-column")
+    if contact is not None and not np.isin(contact, CONTACT_STATES).all():
+        bad = contact[~np.isin(contact, CONTACT_STATES)][0]
+        raise ConfigError(str(path), "--contact-column", f"{args.contact_column} value {bad:g}",
+                          "contact states -1 (back side), 0 (separated), +1 (drive side)")
+    source = f"{path}:{args.column}"
+    ind = series_indicators(x, dt, phase, rate, contact, args.stride, source)
+    window = None
+    if phase is not None and contact is not None:
+        force = cols.get("force", cols.get("mesh_force", np.zeros_like(x)))
+        speed = cols.get("pinion_speed", np.full_like(x, np.nan))
+        window = analyze_window(x, rate if rate is not None else np.gradient(x, dt), force, speed, phase,
+                                contact.astype(np.int8), dt)
+    return SeriesAnalysis(source, ind, window)
+
+
+def _csv_sample_period(args, cols: dict, path: Path) -> float:
+    """The CSV series' sample period: from a uniformly increasing --time-column, else --sample-period."""
+    if args.time_column:
+        t = _column(cols, args.time_column, path, "--time-column")
+        d = np.diff(t)
+        dt = float(np.mean(d)) if len(d) else math.nan
+        if not (dt > 0) or np.max(np.abs(d - dt)) > 1e-6 * dt:
+            raise ConfigError(str(path), "--time-column", args.time_column, "uniformly increasing times")
+        return dt
+    if args.sample_period:
+        return args.sample_period
+    raise ConfigError(str(path), "--time-column/--sample-period", None, "one of them")
+
+
+def _verdict_summary(window: WindowAnalysis) -> dict:
+    """The summary's verdict, its reason and the data it rests on (all samples / the newest half)."""
+    from gear_dynamics.analysis.sweep import VERDICTS
+    return {"verdict": VERDICTS.get(window.verdict, "unknown"),
+            "verdict_reason": window.verdict_reason,
+            "convergence": {"section_samples": int(window.section_sample_count),
+                            "converged": bool(window.converged),
+                            "period": [int(window.poincare_period), int(window.poincare_period_half)],
+                            "zero_one_k": [_finite(window.zero_one_test_k), _finite(window.zero_one_test_k_half)],
+                            "lyapunov": [_finite(window.largest_lyapunov_exponent),
+                                         _finite(window.largest_lyapunov_exponent_half)]}}
+
+
+def _report_lines(analysis: SeriesAnalysis, summary: dict) -> list[str]:
+    """The text report: the indicators, the contact regime when known, the verdict and its data."""
+    ind, source = analysis.indicators, analysis.source
     period = ind["poincare_period"]
     broadband = ind["broadband_index"]
     lines = [f"{source}: {ind['samples']} samples, sample period {ind['sample_period']:.6g}",
@@ -204,7 +248,7 @@ def run(args) -> int:
         lines.append(f"  contact regime     {ind['contact_regime']} "
                      f"(separated {100 * ind['separated_fraction']:.1f} %, "
                      f"back side {100 * ind['back_side_fraction']:.1f} %)")
-    if window is not None:
+    if analysis.window is not None:
         c = summary["convergence"]
         k, lam = (" / ".join("n/a" if v is None else f"{v:{f}}" for v in c[key])
                   for key, f in (("zero_one_k", ".3f"), ("lyapunov", "+.4g")))
@@ -212,8 +256,7 @@ def run(args) -> int:
                      f"{c['period'][0]} / {c['period'][1]}, K {k}, lambda {lam}; "
                      f"{'converged' if c['converged'] else 'not converged'}")
         lines.append(f"  verdict            {summary['verdict']}: {summary['verdict_reason']}")
-    emit(args, summary, lines)
-    return 0
+    return lines
 
 
 def _finite(v: float):

@@ -34,6 +34,11 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 
 
 def register(sub) -> None:
+    _register_validate(sub)
+    _register_simulate(sub)
+
+
+def _register_validate(sub) -> None:
     v = sub.add_parser(
         "validate", help="check a model file and print what it compiles to", formatter_class=_Formatter,
         description="Parse and validate a model, compile it, and check its default solver choice "
@@ -46,6 +51,8 @@ def register(sub) -> None:
                         "structure (what the generated kernel compiles); default: off")
     v.set_defaults(run=_validate)
 
+
+def _register_simulate(sub) -> None:
     s = sub.add_parser(
         "simulate", help="integrate a model and print per-mesh statistics", formatter_class=_Formatter,
         description="Integrate a model from its initial conditions: a transient (--discard) that is "
@@ -59,6 +66,14 @@ def register(sub) -> None:
                    help="time to record, > 0 (model time units: s for SI models); required")
     s.add_argument("--discard", type=float, default=0.0, metavar="T",
                    help="transient to integrate first and drop, >= 0 (model time units; default: 0)")
+    _add_solver_flags(s)
+    _add_run_flags(s)
+    _add_output_flags(s)
+    s.set_defaults(run=_simulate)
+
+
+def _add_solver_flags(s) -> None:
+    """simulate's solver choice: the overrides of the model's ``solver`` section (model.solvers.solver_for)."""
     s.add_argument("--solver", choices=("rk4", "dopri5"), default=None,
                    help="integrator (default: the model's solver.method, else rk4)")
     s.add_argument("--dt", type=float, default=None, metavar="STEP",
@@ -74,6 +89,10 @@ def register(sub) -> None:
     s.add_argument("--sample-period", type=float, default=None, metavar="T",
                    help="time between recorded samples, > 0, a whole multiple of the RK4 step (model time units; "
                         "default: the model's solver.sample_period, else every RK4 step; dopri5: 64 per mesh period)")
+
+
+def _add_run_flags(s) -> None:
+    """simulate's drive inputs and its size limit."""
     s.add_argument("--drive", action="append", default=[], metavar="NAME=VALUE",
                    help="drive input held over the run (N m for a torque drive, rad/s for a speed drive); "
                         "repeatable (default: the model's drives[].value)")
@@ -83,6 +102,10 @@ def register(sub) -> None:
     s.add_argument("--max-steps", type=int, default=DEFAULT_MAX_STEPS, metavar="N",
                    help="refuse, before integrating, a run that needs more RK4 steps (dopri5: samples) than N "
                         f"(default: {DEFAULT_MAX_STEPS:.0e})")
+
+
+def _add_output_flags(s) -> None:
+    """simulate's samples file, figures and progress."""
     s.add_argument("--output", default=None, metavar="FILE",
                    help="write the recorded samples to this .npz file (time, states, lines, feedback, names); "
                         "written atomically (default: none)")
@@ -90,7 +113,6 @@ def register(sub) -> None:
                    help="write a figure per mesh (DTE history, phase portrait, order spectrum), .png/.pdf/.svg; "
                         "FILE.png -> FILE_<mesh>.png for models with several meshes (default: none)")
     s.add_argument("--quiet", action="store_true", help="no progress or compile notice on stderr (default: off)")
-    s.set_defaults(run=_simulate)
 
 
 # ----------------------------------------------------------------------------- validate
@@ -167,10 +189,8 @@ def _output_targets(args, spec):
 
 
 def _simulate(args) -> int:
-    from gear_dynamics.io.models import load_model_spec
     from gear_dynamics.model import Simulator, compile_model
-    from gear_dynamics.model.energy import BALANCE_TOLERANCE, balance_advice, energy_balance, kinetic_energy
-    from gear_dynamics.model.solvers import solver_for
+    from gear_dynamics.model.energy import kinetic_energy
 
     duration = _time_flag("--duration", args.duration, allow_zero=False)
     discard = _time_flag("--discard", args.discard, allow_zero=True)
@@ -178,29 +198,12 @@ def _simulate(args) -> int:
         raise ConfigError(SOURCE, "--max-steps", args.max_steps, "an integer >= 1")
     speed_drives = _parse_assignments("--speed-drive", args.speed_drive)
     drive = _parse_assignments("--drive", args.drive)
-    spec = load_model_spec(args.model)
-    for name, value in speed_drives.items():
-        if name not in [d.name for d in spec.drives]:
-            raise ConfigError(SOURCE, "--speed-drive", name,
-                              "a drive of the model: " + (", ".join(d.name for d in spec.drives) or "(none)"))
-        spec = spec.with_drive(name, "speed", value)
-    names = [d.name for d in spec.drives]
-    for k in drive:
-        if k not in names:
-            raise ConfigError(SOURCE, "--drive", k, "a drive of the model: " + (", ".join(names) or "(none)"))
+    spec = _spec_with_drives(args.model, speed_drives, drive)
     _check_step_fits(args, duration)
     output, plots = _output_targets(args, spec)
     model = compile_model(spec)
     drive_values = np.array([drive.get(d.name, d.value) for d in spec.drives])
-    overrides = {"method": args.solver, "dt": args.dt, "steps_per_mesh_period": args.steps_per_mesh_period,
-                 "rtol": args.rtol, "atol": args.atol, "sample_period": args.sample_period}
-    flags = {k: "--" + k.replace("_", "-") for k in overrides}
-    flags["method"] = "--solver"
-    try:
-        solver, sample = solver_for(model, overrides, names=flags, source=SOURCE, drive_values=drive_values)
-    except ModelAtRestError as exc:
-        raise ModelError(f"{exc}; or give --dt / --sample-period") from None
-    method = solver.name if solver.fixed_step else f"{solver.name} ({solver.describe()})"
+    solver, sample = _solver_from_flags(args, model, drive_values)
     sim = Simulator(model, solver, sample_period=sample)
 
     def snap(x):
@@ -218,8 +221,45 @@ def _simulate(args) -> int:
         _advance_with_progress(sim, state, transient, drive, "transient", args.quiet, keep=False)
     block = _advance_with_progress(sim, state, record, drive, "record", args.quiet)
     wall = time.perf_counter() - wall
-    sim_time = transient + record
+    _print_statistics(spec, solver, block, sample, wall, transient + record)
+    _print_energy_balance(model, solver, block, kin0)
+    _write_outputs(block, model, output, plots)
+    return 0
 
+
+def _spec_with_drives(model_arg: str, speed_drives: dict, drive: dict):
+    """The model's spec with the --speed-drive switches made, every --speed-drive and --drive name checked."""
+    from gear_dynamics.io.models import load_model_spec
+    spec = load_model_spec(model_arg)
+    for name, value in speed_drives.items():
+        if name not in [d.name for d in spec.drives]:
+            raise ConfigError(SOURCE, "--speed-drive", name,
+                              "a drive of the model: " + (", ".join(d.name for d in spec.drives) or "(none)"))
+        spec = spec.with_drive(name, "speed", value)
+    names = [d.name for d in spec.drives]
+    for k in drive:
+        if k not in names:
+            raise ConfigError(SOURCE, "--drive", k, "a drive of the model: " + (", ".join(names) or "(none)"))
+    return spec
+
+
+def _solver_from_flags(args, model, drive_values: np.ndarray):
+    """``(solver, sample_period)`` by solver_for from the solver flags (errors name the flag)."""
+    from gear_dynamics.model.solvers import solver_for
+    overrides = {"method": args.solver, "dt": args.dt, "steps_per_mesh_period": args.steps_per_mesh_period,
+                 "rtol": args.rtol, "atol": args.atol, "sample_period": args.sample_period}
+    flags = {k: "--" + k.replace("_", "-") for k in overrides}
+    flags["method"] = "--solver"
+    try:
+        return solver_for(model, overrides, names=flags, source=SOURCE, drive_values=drive_values)
+    except ModelAtRestError as exc:
+        raise ModelError(f"{exc}; or give --dt / --sample-period") from None
+
+
+def _print_statistics(spec, solver, block, sample: float, wall: float, sim_time: float) -> None:
+    """The run's line (samples, steps, wall time, real-time factor for SI models) and each mesh's DTE, force
+    and contact statistics over the recorded part."""
+    method = solver.name if solver.fixed_step else f"{solver.name} ({solver.describe()})"
     print(f"model {spec.name}: {method}, {len(block)} samples every {sample:.6g}, "
           f"{block.steps} steps in the recorded part, wall {wall:.3f} s "
           f"(real-time factor {sim_time / wall:.3g})" if spec.units == "SI" else
@@ -230,6 +270,11 @@ def _simulate(args) -> int:
         print(f"  mesh {m.name}: DTE mean {ms.dte.mean():.6g} rms {np.sqrt(np.mean(ms.dte ** 2)):.6g} "
               f"p-p {np.ptp(ms.dte):.6g}; force mean {ms.force.mean():.6g} max {ms.force.max():.6g}; "
               f"contact drive/separated/back {contact[1]:.3f}/{contact[0]:.3f}/{contact[-1]:.3f}")
+
+
+def _print_energy_balance(model, solver, block, kin0: float) -> None:
+    """The energy balance over the recorded part (hypoid paper eq. 13), with a WARNING beyond its tolerance."""
+    from gear_dynamics.model.energy import BALANCE_TOLERANCE, balance_advice, energy_balance
     # the power integrals run from t = 0, so the balance holds over the recorded part too
     eb = energy_balance(model, block.states, block.time, kin0)
     print(f"  energy balance (hypoid paper eq. 13): max |E_total / (E_input - E_damped) - 1| = "
@@ -237,8 +282,6 @@ def _simulate(args) -> int:
     if not eb.max_deviation <= BALANCE_TOLERANCE:
         print(f"WARNING: the energy balance is off by {eb.max_deviation:.3g} (more than {BALANCE_TOLERANCE:g}): "
               f"these results do not conserve energy; {balance_advice(model, solver.name)}")
-    _write_outputs(block, model, output, plots)
-    return 0
 
 
 def _write_outputs(block, model, output, plots) -> None:
