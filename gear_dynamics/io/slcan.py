@@ -63,6 +63,9 @@ OK = b"\r"
 BELL = b"\a"
 VERSION = "V1013"
 SERIAL_NUMBER = "NGD01"
+# the replies to the identity commands: hardware/software version, its name, serial number, status flags
+IDENTITY_REPLIES = {"V": VERSION.encode() + OK, "v": b"vgear_dynamics" + OK, "N": SERIAL_NUMBER.encode() + OK,
+                    "F": b"F00" + OK}
 
 
 @dataclass(frozen=True)
@@ -254,61 +257,65 @@ class SlcanAdapter:
         self._write(reply)
 
     def _command(self, line: str, now: float) -> bytes:
+        """The adapter's reply to one command line from the host: a frame to send, or a setup command."""
         c = line[:1]
         if c in ("t", "T", "r", "R"):
-            if not self.is_open or self.listen_only:
-                self.errors += 1
-                return BELL
-            try:
-                frame = parse_frame(line, now)
-            except ValueError:
-                self.errors += 1
-                return BELL
-            self.frames_from_host += 1
-            if self.on_frame is not None:
-                try:
-                    self.on_frame(frame)
-                except Exception:       # a consumer's bug must not stop the adapter
-                    pass
-            return b"Z\r" if c in ("T", "R") else b"z\r"
+            return self._frame_command(c, line, now)
         if self.on_command is not None:
             self.on_command(line)
+        return self._setup_command(c, line)
+
+    def _refuse(self) -> bytes:
+        """A command the adapter cannot carry out now: counted, answered with BELL."""
+        self.errors += 1
+        return BELL
+
+    def _frame_command(self, c: str, line: str, now: float) -> bytes:
+        """A frame from the host (t/T data, r/R remote; refused unless the channel is open for sending),
+        handed to ``on_frame``."""
+        if not self.is_open or self.listen_only:
+            return self._refuse()
+        try:
+            frame = parse_frame(line, now)
+        except ValueError:
+            return self._refuse()
+        self.frames_from_host += 1
+        if self.on_frame is not None:
+            try:
+                self.on_frame(frame)
+            except Exception:       # a consumer's bug must not stop the adapter
+                pass
+        return b"Z\r" if c in ("T", "R") else b"z\r"
+
+    def _setup_command(self, c: str, line: str) -> bytes:
+        """Bit rate (S/s, closed channel only), open (O; L listen only), close (C), the adapter's identity
+        (V, v, N, F), timestamps (Z0/Z1), acceptance filters (M/m, accepted and ignored)."""
         if c == "S" and len(line) == 2 and line[1].isdigit() and int(line[1]) in BITRATES:
             if self.is_open:
-                self.errors += 1
-                return BELL
+                return self._refuse()
             self.bitrate = BITRATES[int(line[1])]
             return OK
         if c == "s" and len(line) == 5:
             if self.is_open:
-                self.errors += 1
-                return BELL
+                return self._refuse()
             self.bitrate = None         # custom BTR timing: not a named rate
             return OK
         if line in ("O", "L"):
             if self.is_open:
-                self.errors += 1
-                return BELL
+                return self._refuse()
             self.is_open, self.listen_only = True, line == "L"
             return OK
         if line == "C":
             self.is_open = False
             return OK
-        if line == "V":
-            return VERSION.encode() + OK
-        if line == "v":
-            return b"vgear_dynamics" + OK
-        if line == "N":
-            return SERIAL_NUMBER.encode() + OK
-        if line == "F":
-            return b"F00" + OK
+        if line in IDENTITY_REPLIES:
+            return IDENTITY_REPLIES[line]
         if c == "Z" and line in ("Z0", "Z1"):
             self.timestamps = line == "Z1"
             return OK
         if c in ("M", "m") and len(line) == 9:
             return OK
-        self.errors += 1
-        return BELL
+        return self._refuse()
 
     # -- unplug --------------------------------------------------------------------------------------
     def close(self) -> None:

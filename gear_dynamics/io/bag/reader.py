@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from gear_dynamics.io.bag.metadata import (
     METADATA_FILE,
@@ -295,38 +295,45 @@ def scan_file(path: str | Path, scan: FileScan | None = None, strict: bool = Fal
             if strict:
                 raise scan.damage
             return
-        count = 0
-        offset = 8
-        while True:
-            if offset == size:
-                scan.damage = CorruptBagError(path, offset, "ends without a footer (the writer did not close the "
-                                              "file; `gear-dynamics bag recover` rebuilds it)", count)
-                break
-            head = f.read(9)
-            if len(head) < 9:
-                scan.damage = CorruptBagError(path, offset, "truncated inside a record header", count)
-                break
-            op, length = struct.unpack("<BQ", head)
-            if offset + 9 + length > size:
-                scan.damage = CorruptBagError(path, offset, f"record (opcode 0x{op:02x}) of {length} bytes runs past "
-                                              f"the end of the file ({size} bytes): truncated", count)
-                break
-            body = f.read(length)
-            try:
-                msgs = _apply_records(scan, _record_items(op, body))
-            except (ValueError, UnicodeDecodeError) as err:
-                scan.damage = CorruptBagError(path, offset, str(err), count)
-                break
-            # A record is used only once it parsed completely: a damaged chunk yields nothing.
-            for m in msgs:
-                count += 1
-                yield m
-            offset += 9 + length
-            if scan.has_footer:
-                scan.damage = _trailing_magic_damage(path, f.read(len(MAGIC) + 1), offset, size, count)
-                break
+        yield from _scan_records(f, path, size, scan)
     if scan.damage is not None and strict:
         raise scan.damage
+
+
+def _scan_records(f: BinaryIO, path: Path, size: int, scan: FileScan) -> Iterator[MessageRecord]:
+    """The messages of the records after the magic, each record used once it parsed completely; the first
+    damage (a missing footer, a truncated or unparsable record, bytes after the footer) goes into ``scan``
+    and ends the scan."""
+    count = 0
+    offset = 8
+    while True:
+        if offset == size:
+            scan.damage = CorruptBagError(path, offset, "ends without a footer (the writer did not close the "
+                                          "file; `gear-dynamics bag recover` rebuilds it)", count)
+            break
+        head = f.read(9)
+        if len(head) < 9:
+            scan.damage = CorruptBagError(path, offset, "truncated inside a record header", count)
+            break
+        op, length = struct.unpack("<BQ", head)
+        if offset + 9 + length > size:
+            scan.damage = CorruptBagError(path, offset, f"record (opcode 0x{op:02x}) of {length} bytes runs past "
+                                          f"the end of the file ({size} bytes): truncated", count)
+            break
+        body = f.read(length)
+        try:
+            msgs = _apply_records(scan, _record_items(op, body))
+        except (ValueError, UnicodeDecodeError) as err:
+            scan.damage = CorruptBagError(path, offset, str(err), count)
+            break
+        # A record is used only once it parsed completely: a damaged chunk yields nothing.
+        for m in msgs:
+            count += 1
+            yield m
+        offset += 9 + length
+        if scan.has_footer:
+            scan.damage = _trailing_magic_damage(path, f.read(len(MAGIC) + 1), offset, size, count)
+            break
 
 
 def _trailing_magic_damage(path: Path, tail: bytes, offset: int, size: int, count: int) -> CorruptBagError | None:
