@@ -99,25 +99,21 @@ def load_profile(name_or_path: str) -> LaunchProfile:
     if unknown:
         raise ConfigError(src, sorted(unknown)[0], data[sorted(unknown)[0]],
                           "one of the keys description, duration, nodes, actions")
+    nodes = _node_entries(src, data.get("nodes"))
+    actions = _actions(src, data.get("actions"))
+    duration = _time(src, "duration", data.get("duration", 0.0))
+    check_action_times(src, actions, duration)
+    return LaunchProfile(path.stem, src, str(data.get("description", "")), duration, tuple(nodes),
+                         tuple(sorted(actions, key=lambda a: a.at)))
+
+
+def _node_entries(src: str, raw_nodes) -> list[NodeEntry]:
+    """The profile's ``nodes``, each checked (and, when enabled, its executable and parameters)."""
     nodes = []
-    names = set()
-    for i, raw in enumerate(data.get("nodes") or []):
+    names: set[str] = set()
+    for i, raw in enumerate(raw_nodes or []):
         key = f"nodes[{i}]"
-        if not isinstance(raw, dict) or "executable" not in raw:
-            raise ConfigError(src, key, raw, "a mapping with an executable")
-        extra = set(raw) - {"executable", "name", "params_file", "params", "wait", "enabled", "barrier"}
-        if extra:
-            raise ConfigError(src, f"{key}.{sorted(extra)[0]}", raw[sorted(extra)[0]],
-                              "one of executable, name, params_file, params, wait, enabled, barrier")
-        for flag in ("enabled", "barrier"):
-            if not isinstance(raw.get(flag, False), bool):
-                raise ConfigError(src, f"{key}.{flag}", raw[flag], "true or false (YAML booleans, not strings)")
-        entry = NodeEntry(str(raw["executable"]), str(raw.get("name", raw["executable"])),
-                          str(raw.get("params_file", "")), dict(raw.get("params") or {}),
-                          str(raw.get("wait", "graph")), bool(raw.get("enabled", True)),
-                          bool(raw.get("barrier", False)))
-        if not (entry.wait in ("graph", "none") or entry.wait.startswith("log:")):
-            raise ConfigError(src, f"{key}.wait", entry.wait, "graph, none or log:TEXT")
+        entry = _node_entry(src, key, raw)
         if entry.name in names:
             raise ConfigError(src, f"{key}.name", entry.name, "a node name not used twice")
         names.add(entry.name)
@@ -127,9 +123,34 @@ def load_profile(name_or_path: str) -> LaunchProfile:
             check_node_entry(src, key, entry)
         nodes.append(entry)
     if not nodes:
-        raise ConfigError(src, "nodes", data.get("nodes"), "at least one node")
+        raise ConfigError(src, "nodes", raw_nodes, "at least one node")
+    return nodes
+
+
+def _node_entry(src: str, key: str, raw) -> NodeEntry:
+    """One ``nodes`` item as a NodeEntry: its keys known, its flags booleans, its wait a known kind."""
+    if not isinstance(raw, dict) or "executable" not in raw:
+        raise ConfigError(src, key, raw, "a mapping with an executable")
+    extra = set(raw) - {"executable", "name", "params_file", "params", "wait", "enabled", "barrier"}
+    if extra:
+        raise ConfigError(src, f"{key}.{sorted(extra)[0]}", raw[sorted(extra)[0]],
+                          "one of executable, name, params_file, params, wait, enabled, barrier")
+    for flag in ("enabled", "barrier"):
+        if not isinstance(raw.get(flag, False), bool):
+            raise ConfigError(src, f"{key}.{flag}", raw[flag], "true or false (YAML booleans, not strings)")
+    entry = NodeEntry(str(raw["executable"]), str(raw.get("name", raw["executable"])),
+                      str(raw.get("params_file", "")), dict(raw.get("params") or {}),
+                      str(raw.get("wait", "graph")), bool(raw.get("enabled", True)),
+                      bool(raw.get("barrier", False)))
+    if not (entry.wait in ("graph", "none") or entry.wait.startswith("log:")):
+        raise ConfigError(src, f"{key}.wait", entry.wait, "graph, none or log:TEXT")
+    return entry
+
+
+def _actions(src: str, raw_actions) -> list[Action]:
+    """The profile's ``actions``, each checked (its service type and request)."""
     actions = []
-    for i, raw in enumerate(data.get("actions") or []):
+    for i, raw in enumerate(raw_actions or []):
         key = f"actions[{i}]"
         if not isinstance(raw, dict) or not {"at", "service", "type"} <= set(raw):
             raise ConfigError(src, key, raw, "a mapping with at, service, type (and request)")
@@ -137,10 +158,7 @@ def load_profile(name_or_path: str) -> LaunchProfile:
                         dict(raw.get("request") or {}))
         check_action(src, key, action)
         actions.append(action)
-    duration = _time(src, "duration", data.get("duration", 0.0))
-    check_action_times(src, actions, duration)
-    return LaunchProfile(path.stem, src, str(data.get("description", "")), duration, tuple(nodes),
-                         tuple(sorted(actions, key=lambda a: a.at)))
+    return actions
 
 
 # -- checks of a profile, all made before the first process starts --------------------------------

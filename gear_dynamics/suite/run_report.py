@@ -83,38 +83,10 @@ def collect(bag: str | Path, condition_dir: Path | None = None) -> tuple[RunSumm
     """The run's numbers; with ``condition_dir`` also the condition section and its figure there."""
     from gear_dynamics.io.bag import BagReader
     reader = BagReader(bag)
-    t0 = None
-    last = 0
-    rtf = []
-    diag_last = {}
-    n_samples = 0
-    gaps = 0
-    next_index = {}
-    for m in reader.messages(["/gear/state", "/diagnostics", "/gear/analysis", "/gear/damping_cmd", "/rig/drive"]):
-        t0 = m.log_time if t0 is None else min(t0, m.log_time)
-        last = max(last, m.log_time)
-    if t0 is None:
-        raise ValueError(f"{bag}: no suite topics (/gear/state, /gear/analysis, /diagnostics) in the bag")
-    for _, st in reader.decoded(["/gear/state"]):
-        n_samples += len(st.dte)
-        key = st.mesh_name
-        if key in next_index and st.first_sample_index != next_index[key]:
-            gaps += 1
-        next_index[key] = st.first_sample_index + len(st.dte)
-    for _, arr in reader.decoded(["/diagnostics"]):
-        for s in arr.status:
-            if s.name.startswith("gear_model"):
-                kv = {v.key: v.value for v in s.values}
-                if "realtime_factor" in kv:
-                    rtf.append(float(kv["realtime_factor"]))
-                diag_last = kv
-    intervals = _controller_intervals(reader, t0)
-    windows = []
-    for _, a in reader.decoded(["/gear/analysis"]):
-        t = ns_to_s(stamp_ns(a.header.stamp) - t0)
-        ctl = _enabled_over(intervals, t, t + a.window_duration)
-        windows.append(Window(t, a.mesh_name, a.pinion_speed_mean * RPM_PER_RAD_S, a.dte_rms, int(a.contact_regime),
-                              int(a.verdict), a.verdict_reason, bool(ctl)))
+    t0, last = _log_time_span(reader, bag)
+    n_samples, gaps = _state_sample_count(reader)
+    rtf, diag_last = _gear_model_diagnostics(reader)
+    windows = _analysis_windows(reader, t0)
     s = RunSummary(str(bag), ns_to_s(last - t0))
     if rtf:
         s.realtime_factor_median = float(np.median(rtf))
@@ -133,6 +105,58 @@ def collect(bag: str | Path, condition_dir: Path | None = None) -> tuple[RunSumm
         from gear_dynamics.suite.condition_report import condition_section
         s.condition, s.condition_figure = condition_section(reader, t0, condition_dir)
     return s, windows
+
+
+def _log_time_span(reader, bag) -> tuple[int, int]:
+    """The first and last log times (ns) of the suite's topics; none in the bag is a ValueError."""
+    t0 = None
+    last = 0
+    for m in reader.messages(["/gear/state", "/diagnostics", "/gear/analysis", "/gear/damping_cmd", "/rig/drive"]):
+        t0 = m.log_time if t0 is None else min(t0, m.log_time)
+        last = max(last, m.log_time)
+    if t0 is None:
+        raise ValueError(f"{bag}: no suite topics (/gear/state, /gear/analysis, /diagnostics) in the bag")
+    return t0, last
+
+
+def _state_sample_count(reader) -> tuple[int, int]:
+    """The samples on /gear/state, and the gaps in their sample indices (per mesh)."""
+    n_samples = 0
+    gaps = 0
+    next_index = {}
+    for _, st in reader.decoded(["/gear/state"]):
+        n_samples += len(st.dte)
+        key = st.mesh_name
+        if key in next_index and st.first_sample_index != next_index[key]:
+            gaps += 1
+        next_index[key] = st.first_sample_index + len(st.dte)
+    return n_samples, gaps
+
+
+def _gear_model_diagnostics(reader) -> tuple[list[float], dict]:
+    """The gear model's real-time factors over the run, and its last diagnostics values."""
+    rtf = []
+    diag_last = {}
+    for _, arr in reader.decoded(["/diagnostics"]):
+        for s in arr.status:
+            if s.name.startswith("gear_model"):
+                kv = {v.key: v.value for v in s.values}
+                if "realtime_factor" in kv:
+                    rtf.append(float(kv["realtime_factor"]))
+                diag_last = kv
+    return rtf, diag_last
+
+
+def _analysis_windows(reader, t0: int) -> list[Window]:
+    """The /gear/analysis windows, each marked with whether the controller was enabled over all of it."""
+    intervals = _controller_intervals(reader, t0)
+    windows = []
+    for _, a in reader.decoded(["/gear/analysis"]):
+        t = ns_to_s(stamp_ns(a.header.stamp) - t0)
+        ctl = _enabled_over(intervals, t, t + a.window_duration)
+        windows.append(Window(t, a.mesh_name, a.pinion_speed_mean * RPM_PER_RAD_S, a.dte_rms, int(a.contact_regime),
+                              int(a.verdict), a.verdict_reason, bool(ctl)))
+    return windows
 
 
 def _regimes_by_speed(windows, band_rpm: float = 500.0):
