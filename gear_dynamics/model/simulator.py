@@ -41,7 +41,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import NoReturn
+from typing import NamedTuple, NoReturn
 
 import numpy as np
 import numpy.typing as npt
@@ -79,7 +79,7 @@ from gear_dynamics.model.kernel import (
     mesh_phases,
     n_events,
 )
-from gear_dynamics.model.solvers import METHODS, Solver, check_feedback_fits, whole_multiple
+from gear_dynamics.model.solvers import METHODS, RK4, DormandPrince, Solver, check_feedback_fits, whole_multiple
 
 # a block's drive inputs: drive name -> a value held over the block or a (start, end) pair ramped across it
 DriveInputs = Mapping[str, float | tuple[float, float] | list[float]]
@@ -158,6 +158,17 @@ class MeshSamples:
     gear_speed: np.ndarray
     mesh_phase: np.ndarray     # rad, teeth x pinion angle (unwrapped)
     contact: np.ndarray        # int8: +1 drive flank, 0 separated, -1 back flank
+
+
+SampleArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]   # a Block's time, states, lines, feedback
+
+
+class StepCounts(NamedTuple):
+    """What one advance's integration loop did (a Block's step counts)."""
+    steps: int
+    rejected: int
+    events: int
+    rhs_evaluations: int
 
 
 @dataclass
@@ -434,6 +445,36 @@ class Simulator:
         before the next allocates no sample memory (``RigReplay.run``); whatever still refers to
         ``out``'s arrays sees the new samples. Without it every Block has arrays of its own.
         """
+        n_samples = self._block_samples(duration, record)
+        model = self.model
+        n_out = n_samples if record else 0
+        samples = self._sample_arrays(n_out, out)
+        sc = state.scratch_for(model)
+        act = self._actuation_array(state, actuation, n_samples, sc.actuation(n_samples) if record else
+                                    np.zeros((len(model.actuators), ACT_V0 + n_samples)))
+        drv = self._drive_array(state, drive, duration, sc.drv)
+        sc.counters[:] = 0
+        t_start = state.t
+        solver = self.solver
+        if solver.fixed_step:
+            counts = self._run_rk4(solver, state, n_samples, drv, act, sc, samples)
+        else:
+            counts = self._run_dormand_prince(solver, state, duration, n_out, drv, act, sc, samples)
+        state.t = t_start + duration
+        if out is None:
+            actuation_held = act[:, ACT_V0:].T.copy() if record else np.zeros((0, len(model.actuators)))
+            return Block(t_start, self.sample_period, *samples, model, steps=counts.steps,
+                         rejected=counts.rejected, events=counts.events, rhs_evaluations=counts.rhs_evaluations,
+                         actuation=actuation_held)
+        assert out.actuation is not None, "advance's Blocks hold their actuation"
+        np.copyto(out.actuation, act[:, ACT_V0:].T)
+        out.t0, out.steps, out.rejected, out.events = t_start, counts.steps, counts.rejected, counts.events
+        out.rhs_evaluations = counts.rhs_evaluations
+        return out
+
+    def _block_samples(self, duration: float, record: bool) -> int:
+        """The number of samples in a block of ``duration`` (a whole multiple of the sample period), refused
+        before anything is allocated when the samples (or, ``record=False``, the actuation) would not fit."""
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ModelError(f"duration = {duration!r}: expected a time > 0")
         n_samples = int(round(duration / self.sample_period))
@@ -445,53 +486,41 @@ class Simulator:
         elif 8 * n_samples * len(self.model.actuators) > MAX_BLOCK_BYTES:
             raise ModelError(f"the actuation values of {duration:g} time units would not fit "
                              f"{MAX_BLOCK_BYTES / 2**30:.0f} GiB: advance in shorter blocks")
-        model, a = self.model, self.model.arrays
-        n_out = n_samples if record else 0
-        out_t, out_y, out_lines, out_fb = self._sample_arrays(n_out, out)
-        sc = state.scratch_for(model)
-        act = self._actuation_array(state, actuation, n_samples, sc.actuation(n_samples) if record else
-                                    np.zeros((len(model.actuators), ACT_V0 + n_samples)))
-        drv = self._drive_array(state, drive, duration, sc.drv)
-        v = sc.vec
-        sc.counters[:] = 0
-        t_start = state.t
-        loops = self._loops
-        if self.solver.fixed_step:
-            n_steps = n_samples * self.decimation
-            status, steps, n_done, t_reached = loops.rk4_run(
-                a, state.y, state.t, self.solver.dt, n_steps, self.decimation, drv, act, state.hist, state.hmeta,
-                sc.ws, sc.mv, sc.tv, sc.Q, sc.k[:4], v[0],
-                sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, out_t, out_y, out_lines, out_fb)
-            rejected = events = 0
-            evals = 4 * steps
-        else:
-            s = self.solver
-            h_max = s.max_step
-            if math.isfinite(self.min_delay):
-                h_max = min(h_max, self.min_delay - self.history_spacing)
-            t_end = state.t + duration
-            status, t_reached, h_next, n_done = loops.dopri_run(
-                a, state.y, state.t, t_end, state.h, s.rtol, s.atol, h_max, s.min_step, s.max_steps, s.events,
-                self.sample_period, n_out, self.history_spacing, drv, act, state.hist, state.hmeta,
-                sc.ws, sc.mv, sc.tv, sc.Q, sc.k, v[0], v[1], v[2], v[3], v[4], *sc.g,
-                sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, out_t, out_y, out_lines, out_fb,
-                sc.counters)
-            state.h = h_next
-            steps, rejected, events, evals = (int(c) for c in sc.counters)
-        if status != STATUS_OK:
-            self._raise(status, t_reached, state.y, out_t, out_y, n_done)
-        state.t = t_start + duration
-        if out is None:
-            actuation_held = act[:, ACT_V0:].T.copy() if record else np.zeros((0, len(model.actuators)))
-            return Block(t_start, self.sample_period, out_t, out_y, out_lines, out_fb, model,
-                         steps=steps, rejected=rejected, events=events, rhs_evaluations=evals,
-                         actuation=actuation_held)
-        assert out.actuation is not None, "advance's Blocks hold their actuation"
-        np.copyto(out.actuation, act[:, ACT_V0:].T)
-        out.t0, out.steps, out.rejected, out.events, out.rhs_evaluations = t_start, steps, rejected, events, evals
-        return out
+        return n_samples
 
-    def _sample_arrays(self, n_out: int, out: Block | None) -> tuple[np.ndarray, ...]:
+    def _run_rk4(self, solver: RK4, state: SimState, n_samples: int, drv: np.ndarray, act: np.ndarray, sc: Scratch,
+                 samples: SampleArrays) -> StepCounts:
+        """The kernel's RK4 loop over ``n_samples`` sample intervals (``decimation`` steps each) from ``state``
+        (its y and history in place), the samples into ``samples``; raises on a diverged state."""
+        status, steps, n_done, t_reached = self._loops.rk4_run(
+            self.model.arrays, state.y, state.t, solver.dt, n_samples * self.decimation, self.decimation,
+            drv, act, state.hist, state.hmeta, sc.ws, sc.mv, sc.tv, sc.Q, sc.k[:4], sc.vec[0],
+            sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, *samples)
+        if status != STATUS_OK:
+            self._raise(status, t_reached, state.y, samples[0], samples[1], n_done)
+        return StepCounts(steps, 0, 0, 4 * steps)
+
+    def _run_dormand_prince(self, s: DormandPrince, state: SimState, duration: float, n_out: int, drv: np.ndarray,
+                            act: np.ndarray, sc: Scratch, samples: SampleArrays) -> StepCounts:
+        """The kernel's Dormand-Prince loop over ``duration`` from ``state`` (its y, history and next step ``h``
+        in place; steps capped below the shortest delay), ``n_out`` samples into ``samples``; raises on a
+        diverged state or a failed step control."""
+        h_max = s.max_step
+        if math.isfinite(self.min_delay):
+            h_max = min(h_max, self.min_delay - self.history_spacing)
+        v = sc.vec
+        status, t_reached, h_next, n_done = self._loops.dopri_run(
+            self.model.arrays, state.y, state.t, state.t + duration, state.h, s.rtol, s.atol, h_max, s.min_step,
+            s.max_steps, s.events, self.sample_period, n_out, self.history_spacing, drv, act, state.hist,
+            state.hmeta, sc.ws, sc.mv, sc.tv, sc.Q, sc.k, v[0], v[1], v[2], v[3], v[4], *sc.g,
+            sc.line_out, sc.fb_out, sc.line_tmp, sc.fb_tmp, *samples, sc.counters)
+        state.h = h_next
+        steps, rejected, events, evals = (int(c) for c in sc.counters)
+        if status != STATUS_OK:
+            self._raise(status, t_reached, state.y, samples[0], samples[1], n_done)
+        return StepCounts(steps, rejected, events, evals)
+
+    def _sample_arrays(self, n_out: int, out: Block | None) -> SampleArrays:
         """The arrays a block's ``n_out`` samples are written to: new ones, or ``out``'s (advance)."""
         m = self.model
         if out is None:
