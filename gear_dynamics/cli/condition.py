@@ -60,8 +60,6 @@ def _teeth(args, block, mesh: str) -> tuple[int, tuple[int, ...]]:
 
 def run(args) -> int:
     from gear_dynamics.analysis.condition_monitor import MonitorConfig, monitor_record
-    from gear_dynamics.analysis.condition_stream import model_at
-    from gear_dynamics.analysis.model_pairing import off_drive
     from gear_dynamics.cli._toolkit import positive
     from gear_dynamics.cli.validate_bag import measured_signal
     from gear_dynamics.io.output_paths import check_writable
@@ -71,16 +69,9 @@ def run(args) -> int:
     blocks, model_blocks, mesh = _streams(args.bag, args.measured_topic, args.model_topic, args.mesh)
     t0_ns = stamp_ns(blocks[0].header.stamp)
     meas = measured_signal(blocks, t0_ns, "dte")
-    speed = np.concatenate([np.asarray(b.pinion_speed if args.gear == "pinion" else b.gear_speed, float)
-                            for b in blocks])
+    speed = _gear_speed(blocks, args.gear)
     teeth, other_meshes = _teeth(args, blocks[0], mesh)
-    model = None
-    if model_blocks:
-        ms = measured_signal(model_blocks, t0_ns, "dte")
-        model = model_at(meas.t, ms.t, ms.x)
-        ms_speed = np.concatenate([np.asarray(b.pinion_speed if args.gear == "pinion" else b.gear_speed, float)
-                                   for b in model_blocks])
-        model[off_drive(meas.t, speed, ms.t, ms_speed, args.model_speed_match)] = np.nan     # as the node
+    model = _model_signal(args, model_blocks, t0_ns, meas, speed) if model_blocks else None
     cfg = MonitorConfig(teeth=teeth, revolutions_per_window=args.revolutions_per_window,
                         baseline_windows=args.baseline_windows, warn_sigma=args.warn_sigma,
                         error_sigma=args.error_sigma, other_meshes=other_meshes)
@@ -90,15 +81,7 @@ def run(args) -> int:
           + (f"{args.model_topic} ({len(model_blocks)} blocks)" if model is not None else "none"))
     for line in summary_lines(windows):
         print(line)
-    from gear_dynamics.suite.condition_report import detection_lines, injected_fault
-    fault = injected_fault(args.bag)
-    onset = None
-    if fault is not None and windows:
-        profile_t0 = blocks[0].first_sample_index * blocks[0].sample_period
-        onset = fault[1].start_s - profile_t0
-        rev_s = 2 * math.pi / float(np.mean([w.speed for w in windows]))
-        for line in detection_lines(windows, fault, profile_t0, rev_s):
-            print(line)
+    onset = _print_detection(args.bag, blocks, windows)
     if args.json:
         text = json.dumps([_window_dict(w) for w in windows], indent=1)
         _write(args.json, targets.get("--json"), text)
@@ -109,6 +92,39 @@ def run(args) -> int:
             plot_condition(windows, tmp, cfg, title=f"{args.bag}: {mesh} {args.gear}", onset_time=onset)
         print(f"plot: {targets['--plot']}")
     return 0
+
+
+def _gear_speed(blocks, gear: str) -> np.ndarray:
+    """The speed (rad/s) of the monitored gear (``pinion`` or ``gear``) over the blocks."""
+    return np.concatenate([np.asarray(b.pinion_speed if gear == "pinion" else b.gear_speed, float)
+                           for b in blocks])
+
+
+def _model_signal(args, model_blocks, t0_ns: int, meas, speed: np.ndarray) -> np.ndarray:
+    """The model's DTE at the measured times, NaN where the model ran at another speed (as the node)."""
+    from gear_dynamics.analysis.condition_stream import model_at
+    from gear_dynamics.analysis.model_pairing import off_drive
+    from gear_dynamics.cli.validate_bag import measured_signal
+    ms = measured_signal(model_blocks, t0_ns, "dte")
+    model = model_at(meas.t, ms.t, ms.x)
+    ms_speed = _gear_speed(model_blocks, args.gear)
+    model[off_drive(meas.t, speed, ms.t, ms_speed, args.model_speed_match)] = np.nan     # as the node
+    return model
+
+
+def _print_detection(bag, blocks, windows) -> float | None:
+    """When the bag holds an injected fault: print how the windows detected it; its onset (s, the record's
+    time) or None."""
+    from gear_dynamics.suite.condition_report import detection_lines, injected_fault
+    fault = injected_fault(bag)
+    if fault is None or not windows:
+        return None
+    profile_t0 = blocks[0].first_sample_index * blocks[0].sample_period
+    onset: float = fault[1].start_s - profile_t0
+    rev_s = 2 * math.pi / float(np.mean([w.speed for w in windows]))
+    for line in detection_lines(windows, fault, profile_t0, rev_s):
+        print(line)
+    return onset
 
 
 def summary_lines(windows) -> list[str]:

@@ -137,17 +137,8 @@ class RigSimulator(Node):
         super().__init__(NODE_NAME, **node_kwargs)
         p = self.p = declare_parameters(self, PARAMS)
         self.db = RigDatabase(p["dbc_path"] or None)
-        self.profile = from_parameters(p["profile"], speed_rpm=p["speed_rpm"], end_rpm=p["end_rpm"],
-                                       ramp_s=p["ramp_s"], hold_s=p["hold_s"], start_hold_s=p["start_hold_s"],
-                                       step_times_s=list(p["step_times_s"]),
-                                       step_speeds_rpm=list(p["step_speeds_rpm"]),
-                                       motor_torque=p["motor_torque"], brake_torque=p["brake_torque"],
-                                       csv_path=p["csv_path"], source=f"node {NODE_NAME}")
-        lo, hi = self.db.signal_range(DRIVE_STATUS, MOTOR_SPEED)
-        top = float(np.max(np.abs(self.profile.speed))) / RPM
-        if top > hi or -top < lo:
-            raise ConfigError(f"node {NODE_NAME}", "profile speed", f"{top:g} rpm",
-                              f"speeds within the DBC's MotorSpeed range [{lo:g}, {hi:g}] rpm")
+        self.profile = self._drive_profile()
+        top = self._top_speed_rpm()
         self.motor = FirstOrderMotor(self.profile, p["motor_time_constant"])
         self.encoder = FrameEncoder(self.db)
         self.decoder = FrameDecoder(self.db, heartbeat_timeout=0.5)
@@ -175,6 +166,33 @@ class RigSimulator(Node):
         self.t0, self.m0 = time.time(), time.monotonic()
         self.get_logger().info(f"profile start: {self.t0:.6f} ({self.profile.kind}, "
                                f"{self.profile.duration:g} s, top {top:g} rpm)")
+        self._start_frame_sender()
+        self.create_timer(1.0, self.on_health)
+
+        if p["publish_measured"]:
+            self._start_measured_publisher()
+
+    def _drive_profile(self):
+        """The drive profile the parameters describe (gear_dynamics.hil.profiles)."""
+        p = self.p
+        return from_parameters(p["profile"], speed_rpm=p["speed_rpm"], end_rpm=p["end_rpm"],
+                               ramp_s=p["ramp_s"], hold_s=p["hold_s"], start_hold_s=p["start_hold_s"],
+                               step_times_s=list(p["step_times_s"]),
+                               step_speeds_rpm=list(p["step_speeds_rpm"]),
+                               motor_torque=p["motor_torque"], brake_torque=p["brake_torque"],
+                               csv_path=p["csv_path"], source=f"node {NODE_NAME}")
+
+    def _top_speed_rpm(self) -> float:
+        """The profile's top speed (rpm), refused beyond the DBC's MotorSpeed range."""
+        lo, hi = self.db.signal_range(DRIVE_STATUS, MOTOR_SPEED)
+        top = float(np.max(np.abs(self.profile.speed))) / RPM
+        if top > hi or -top < lo:
+            raise ConfigError(f"node {NODE_NAME}", "profile speed", f"{top:g} rpm",
+                              f"speeds within the DBC's MotorSpeed range [{lo:g}, {hi:g}] rpm")
+        return top
+
+    def _start_frame_sender(self) -> None:
+        """Start the thread that sends the status and heartbeat frames at the DBC's cycle times."""
         periods = {n: self.db.cycle_time(n) for n in (DRIVE_STATUS, BRAKE_STATUS, DRIVE_HEARTBEAT,
                                                       BRAKE_HEARTBEAT)}
         # each message on its own schedule of slots (profile time k * cycle); a sender thread sleeps
@@ -188,13 +206,13 @@ class RigSimulator(Node):
         self.frame_error: str | None = None     # the last error of the sender thread (diagnostics)
         self._frame_thread = threading.Thread(target=self._frame_loop, name="rig-frames", daemon=True)
         self._frame_thread.start()
-        self.create_timer(1.0, self.on_health)
 
-        if p["publish_measured"]:
-            from gear_dynamics_msgs.msg import MeshStateBlock
-            self.measured_pub = self.create_publisher(MeshStateBlock, topics.MEASURED, topics.state_qos())
-            self._measured_thread = threading.Thread(target=self._measured_loop, name="rig-measured", daemon=True)
-            self._measured_thread.start()
+    def _start_measured_publisher(self) -> None:
+        """Create /rig/measured and start the thread that paces the worker's blocks onto it."""
+        from gear_dynamics_msgs.msg import MeshStateBlock
+        self.measured_pub = self.create_publisher(MeshStateBlock, topics.MEASURED, topics.state_qos())
+        self._measured_thread = threading.Thread(target=self._measured_loop, name="rig-measured", daemon=True)
+        self._measured_thread.start()
 
     # -- bus -----------------------------------------------------------------------------------------
     def _open_bus(self):
@@ -359,7 +377,6 @@ class RigSimulator(Node):
         """
         p = self.p
         stream = self.stream
-        conn = self._worker_conn
         self.get_logger().info(f"measured DTE: {stream.model_name}, RK4 dt {stream.dt:.3g} s, "
                                f"{stream.samples_per_block} samples per {stream.block_s:.4g} s block (worker process)")
         k_next = 0
@@ -374,19 +391,10 @@ class RigSimulator(Node):
                 self.measured_skipped += k_wall - 1 - k_next
                 k_next = k_wall - 1              # first_sample_index jumps too: the gap shows it
             self.measured_lag = lag
-            try:
-                conn.send(k_next)
-                while not conn.poll(0.1):
-                    if not self._running or not self._worker.is_alive():
-                        break
-                if not conn.poll(0):
-                    if self._running:
-                        self.get_logger().error("measured DTE stopped: the worker process ended")
-                        self.diag.set(WARN, "measured DTE stopped: the worker process ended")
-                    return
-                kind, payload = conn.recv()
-            except (EOFError, OSError, BrokenPipeError):
+            reply = self._request_block(k_next)
+            if reply is None:
                 return
+            kind, payload = reply
             if kind == "error":               # a diverging model must not take the CAN side down
                 self.get_logger().error(f"measured DTE stopped: {payload}")
                 self.diag.set(WARN, f"measured DTE stopped: {payload}")
@@ -400,6 +408,24 @@ class RigSimulator(Node):
                     return                   # shutting down: the publisher is gone
                 raise
             self.measured_blocks += 1
+
+    def _request_block(self, k: int):
+        """Ask the worker for measured block ``k`` and wait for its ``(kind, payload)``; None once the worker
+        process or this node has ended (a worker that ended on its own is logged and put in diagnostics)."""
+        conn = self._worker_conn
+        try:
+            conn.send(k)
+            while not conn.poll(0.1):
+                if not self._running or not self._worker.is_alive():
+                    break
+            if not conn.poll(0):
+                if self._running:
+                    self.get_logger().error("measured DTE stopped: the worker process ended")
+                    self.diag.set(WARN, "measured DTE stopped: the worker process ended")
+                return None
+            return conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            return None
 
     def _publish_measured(self, stream, k, ta, out) -> None:
         for mesh, arrays in out.items():
