@@ -420,10 +420,25 @@ def _emit_bearing(c: _Code, b: Bearing) -> None:
     Array rhs: the generic kernel's element loop. Scalar rhs: the elements unrolled without a
     branch (max(d, 0): an element out of contact adds exactly zero), contact angle and pitch
     rotation read from P, the cage angle's sin/cos rotated from the step start."""
-    s, bi = c.s, b.index
+    s = c.s
     c.blank(f"bearing {b.name}: {b.elements} elements, F = sum K delta^n H(delta) at the cage angle")
+    _emit_bearing_angles(c, b)
+    for f in ("fy", "fz") + (("fx",) if b.x >= 0 else ()):
+        c(f"{f} = 0.0")
+    _emit_bearing_elements(c, b)
+    c(f"Q{b.y} -= fy", s.dofs[b.y])
+    c(f"Q{b.z} -= fz", s.dofs[b.z])
+    c(f"p_el += fy * {c.v(b.y)} + fz * {c.v(b.z)}")
+    if b.x >= 0:
+        c(f"Q{b.x} -= fx", s.dofs[b.x])
+        c(f"p_el += fx * {c.v(b.x)}")
+
+
+def _emit_bearing_angles(c: _Code, b: Bearing) -> None:
+    """The cage angle, the contact angle's and the cage angle's sin/cos, the element pitch rotation."""
+    bi = b.index
     if b.cage_dof >= 0:
-        c(f"cage = {_cage_expr(c, b, c.y)}", f"cage follows {s.dofs[b.cage_dof]}")
+        c(f"cage = {_cage_expr(c, b, c.y)}", f"cage follows {c.s.dofs[b.cage_dof]}")
     else:
         c(f"cage = {_cage_expr(c, b, c.y)}")
     if c.hoisted:
@@ -434,25 +449,19 @@ def _emit_bearing(c: _Code, b: Bearing) -> None:
     c.angle_sincos("st", "ct", "cage", _cage_expr(c, b, c.start_y), f"cage of {b.name}")
     c(f"cp = {c.par(f'math.cos(2.0 * math.pi / {b.elements})')}", "element pitch rotation")
     c(f"sp = {c.par(f'math.sin(2.0 * math.pi / {b.elements})')}")
-    for f in ("fy", "fz") + (("fx",) if b.x >= 0 else ()):
-        c(f"{f} = 0.0")
-    ax = f" + {c.y(b.x)} * sg" if b.x >= 0 else ""
-    deflection = f"d = ({c.y(b.y)} * ct + {c.y(b.z)} * st) * cg{ax} - {c.m('brg_par', bi, 'BRG_CLEAR')}"
 
-    def hertz() -> None:
-        power = "d * math.sqrt(d)" if b.sqrt else f"d ** {c.m('brg_par', bi, 'BRG_N')}"
-        c(f"fe = {c.m('brg_par', bi, 'BRG_K')} * ({power})", "Hertz contact")
-        c("fy += fe * cg * ct")
-        c("fz += fe * cg * st")
-        if b.x >= 0:
-            c("fx += fe * sg")
+
+def _emit_bearing_elements(c: _Code, b: Bearing) -> None:
+    """Each element's deflection and Hertz force, summed into fy, fz (and fx)."""
+    ax = f" + {c.y(b.x)} * sg" if b.x >= 0 else ""
+    deflection = f"d = ({c.y(b.y)} * ct + {c.y(b.z)} * st) * cg{ax} - {c.m('brg_par', b.index, 'BRG_CLEAR')}"
     if c.scalar:
         for el in range(b.elements):
             if el > 0:
                 c("ct, st = ct * cp - st * sp, st * cp + ct * sp", f"element {el} by the pitch rotation")
             c(deflection, "element deflection")
             c("d = max(d, 0.0)", "out of contact: no force")
-            hertz()
+            _emit_element_hertz(c, b)
     else:
         # a loop with a constant trip count: 45 unrolled element branches (ev_two_stage) compiled
         # for minutes and ran slower than the loop
@@ -463,14 +472,19 @@ def _emit_bearing(c: _Code, b: Bearing) -> None:
         c(deflection, "element deflection")
         c("if d > 0.0:")
         c.depth += 1
-        hertz()
+        _emit_element_hertz(c, b)
         c.depth -= 2
-    c(f"Q{b.y} -= fy", s.dofs[b.y])
-    c(f"Q{b.z} -= fz", s.dofs[b.z])
-    c(f"p_el += fy * {c.v(b.y)} + fz * {c.v(b.z)}")
+
+
+def _emit_element_hertz(c: _Code, b: Bearing) -> None:
+    """One element's Hertz contact force fe = K d^n and its components."""
+    bi = b.index
+    power = "d * math.sqrt(d)" if b.sqrt else f"d ** {c.m('brg_par', bi, 'BRG_N')}"
+    c(f"fe = {c.m('brg_par', bi, 'BRG_K')} * ({power})", "Hertz contact")
+    c("fy += fe * cg * ct")
+    c("fz += fe * cg * st")
     if b.x >= 0:
-        c(f"Q{b.x} -= fx", s.dofs[b.x])
-        c(f"p_el += fx * {c.v(b.x)}")
+        c("fx += fe * sg")
 
 
 def _emit_load(c: _Code, ld: Load) -> None:

@@ -461,18 +461,7 @@ def compile_model(spec: ModelSpec, actuators: Iterable[Actuator] = ()) -> Compil
         k_ptr=k_ptr, k_idx=k_idx, k_val=k_val, c_ptr=c_ptr, c_idx=c_idx, c_val=c_val,
         mesh_phase_dof=ms.phase_dof, mesh_teeth=ms.teeth, mesh_freq=ms.freq, mesh_phase0=ms.phase0,
         mesh_k=ms.k, mesh_e=ms.e,
-        line_mesh=np.array([r[0] for r in line_rows], np.int64),
-        line_t0=np.array([r[1] for r in line_rows], np.int64),
-        line_t1=np.array([r[2] for r in line_rows], np.int64),
-        line_kfac=np.array([r[3] for r in line_rows], np.float64),
-        line_efac=np.array([r[4] for r in line_rows], np.float64),
-        line_b=np.array([r[5] for r in line_rows], np.float64),
-        line_c=np.array([r[6] for r in line_rows], np.float64),
-        line_int=np.array([r[7] for r in line_rows], np.int64),
-        term_dof=np.array([r[0] for r in term_rows], np.int64),
-        term_mesh=np.array([r[1] for r in term_rows], np.int64),
-        term_coef=np.array([r[2] for r in term_rows], np.float64).reshape(len(term_rows), 1 + 2 * H),
-        term_varies=np.array([1 if r[3] else 0 for r in term_rows], np.int64),
+        **_line_and_term_arrays(line_rows, term_rows, H),
         brg_dof=brg_dof, brg_cage_dof=brg_cage_dof, brg_par=brg_par,
         load_dof=load_dof, load_type=load_type, load_mesh=load_mesh, load_par=load_par,
         drive_dof=drive_dof, drive_mode=drive_mode,
@@ -484,3 +473,15 @@ def compile_model(spec: ModelSpec, actuators: Iterable[Actuator] = ()) -> Compil
                    + tuple(f"{li.mesh}.{li.name}.dte_integral" for li, r in zip(ms.lines_info, line_rows) if r[7] >= 0)
                    + ("W_elastic", "E_damped", "W_external", "W_te"))
     return CompiledModel(spec, arrays, state_names, tuple(ms.lines_info), actuators)
+
+
+def _line_and_term_arrays(line_rows: list[LineRow], term_rows: list[TermRow], H: int) -> dict[str, np.ndarray]:
+    """The line_* and term_* arrays of ModelArrays from the mesh rows (_mesh_arrays' column order)."""
+    def column(rows: list[LineRow] | list[TermRow], k: int, dtype: type) -> np.ndarray:
+        return np.array([r[k] for r in rows], dtype)
+    lines = {f"line_{name}": column(line_rows, k, dtype) for k, (name, dtype) in enumerate(
+        (("mesh", np.int64), ("t0", np.int64), ("t1", np.int64), ("kfac", np.float64), ("efac", np.float64),
+         ("b", np.float64), ("c", np.float64), ("int", np.int64)))}
+    return {**lines, "term_dof": column(term_rows, 0, np.int64), "term_mesh": column(term_rows, 1, np.int64),
+            "term_coef": column(term_rows, 2, np.float64).reshape(len(term_rows), 1 + 2 * H),
+            "term_varies": np.array([1 if r[3] else 0 for r in term_rows], np.int64)}
