@@ -325,21 +325,37 @@ def test_damping_commands_act_at_their_sample_plus_the_actuation_delay(probe):
     assert first_block.damping[k0] == pytest.approx(40.0 * math.sin(2 * math.pi * 600.0 * T * start), abs=1e-12)
 
 
+def _held(stop, speed, brake):
+    """(speed, brake) pairs until ``stop`` is set: a feed as long as the test needs it."""
+    while not stop.is_set():
+        yield speed, brake
+
+
 def _kill_mid_feed(probe, others):
-    """Feed 300 rad/s for 10 s; 1 s in, a 3 s window, the kill of ``others``, a 4 s window (the windows are
-    measurements: their time must pass). The model's diagnostics and the monotonic times at the edges."""
-    feeder = threading.Thread(target=_publish_profile, args=(probe, [(300.0, 5.0)] * 1000))
+    """Feed 300 rad/s; once the analyzer and the controller answer it (their first analysis and command:
+    their numba functions compiled, which on a cold cache takes the machine for seconds), a 3 s window, the
+    kill of ``others``, a 4 s window (the windows are measurements: their time must pass). The model's
+    diagnostics and the monotonic times at the edges."""
+    stop = threading.Event()
+    with probe.lock:
+        answered = len(probe.analyses), len(probe.commands)
+    feeder = threading.Thread(target=_publish_profile, args=(probe, _held(stop, 300.0, 5.0)))
     feeder.start()
-    time.sleep(1.0)              # the feed under way before the first window
-    diag_before, t_before = probe.last_diag("gear_model"), time.monotonic()
-    time.sleep(3.0)              # the window before the kill
-    diag_kill, t_kill = probe.last_diag("gear_model"), time.monotonic()
-    for o in others:
-        o.kill()
-    time.sleep(4.0)              # the window after it
-    t_end = time.monotonic()
-    diag_end = probe.last_diag("gear_model")
-    feeder.join()
+    try:
+        probe.wait_for(lambda p: len(p.analyses) > answered[0] and len(p.commands) > answered[1], 120,
+                       "the analyzer's and the controller's first answers to the feed")
+        time.sleep(1.0)          # the suite running on the feed before the first window
+        diag_before, t_before = probe.last_diag("gear_model"), time.monotonic()
+        time.sleep(3.0)          # the window before the kill
+        diag_kill, t_kill = probe.last_diag("gear_model"), time.monotonic()
+        for o in others:
+            o.kill()
+        time.sleep(4.0)          # the window after it
+        t_end = time.monotonic()
+        diag_end = probe.last_diag("gear_model")
+    finally:
+        stop.set()
+        feeder.join()
     return (diag_before, diag_kill, diag_end), (t_before, t_kill, t_end)
 
 
@@ -378,11 +394,16 @@ def test_gear_model_keeps_real_time_when_analyzer_and_controller_are_killed(prob
     pause_before, pause = _longest_pause(arrivals, t_before, t_kill), _longest_pause(arrivals, t_kill, t_end)
     assert pause <= 1.5 + pause_before, (f"no block reached the probe for {pause:.2f} s in the 4 s after "
                                          f"the kill ({pause_before:.2f} s at most in the 3 s before)")
-    # the model's own clock (its diagnostics): not behind real time at the end (lag = the wall clock -
-    # the last block's end: late blocks make it a few ms; behind, it grows with every block, 0.2 s in
-    # 4 s at a 5 % deficit). Late blocks are not bounded: what a
-    # dead reader costs the writer's publish (median 1.3-4 ms a block before, ~8 ms after) makes up
-    # to half of them late on a loaded machine (0 % before, 47 % after at load 3.7 here)
+    # the model's own clock (its diagnostics): the kill does not put it behind real time (lag = the wall
+    # clock - the last block's end: late blocks make it a few ms; behind, it grows with every block, 0.2 s
+    # in 4 s at a 5 % deficit). Bounded is what the 4 s after the kill add to the lag beyond the trend of
+    # the same run's 3 s before it: a machine too slow for real time falls behind before the kill too (a
+    # fresh-clone run with every kernel compiling beside it: 82 % of the blocks late before the kill, lag
+    # 0.36 s at the end). Late blocks are not bounded: what a dead reader costs the writer's publish
+    # (median 1.3-4 ms a block before, ~8 ms after) makes up to half of them late on a loaded machine
+    # (0 % before, 47 % after at load 3.7 here)
     assert diag_kill[0] - diag_before[0] >= 2.0 and diag_end[0] - diag_kill[0] >= 3.0
     late = (_late_share(diag_before, diag_kill), _late_share(diag_kill, diag_end))
-    assert float(diag_end[3]["lag_s"]) <= 0.25, (diag_end[3]["lag_s"], "late before/after the kill", late)
+    lag = [float(d[3]["lag_s"]) for d in (diag_before, diag_kill, diag_end)]
+    trend = max(0.0, lag[1] - lag[0]) * (diag_end[0] - diag_kill[0]) / (diag_kill[0] - diag_before[0])
+    assert lag[2] - lag[1] <= 0.25 + trend, ("lag before, at, after the kill", lag, "late before/after", late)
